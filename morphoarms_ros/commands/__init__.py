@@ -1,0 +1,1 @@
+"""Subcommands of ``morphoarms``: one module each, with ``register(subparsers)``."""

@@ -1,0 +1,1 @@
+"""Thin rclpy nodes around the pure cores. Importing this package needs rclpy."""

@@ -1,0 +1,81 @@
+#!/usr/bin/env bash
+# Set-up for a dev machine without ROS: .venv with pinned ROS 2 Jazzy wheels, the
+# morphoarms_msgs interfaces built by rosidl into it, and this project installed editable.
+# Called by `make setup`; each step is skipped when its inputs have not changed.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+ROOT=$PWD
+VENV=$ROOT/.venv
+BUILD=$ROOT/build/morphoarms_msgs
+
+die() { echo "make setup: $*" >&2; exit 1; }
+
+PYTHON=${PYTHON:-}
+if [ -z "$PYTHON" ]; then
+  for candidate in python3.11 python3.12 python3.10 python3.13 python3; do
+    if command -v "$candidate" >/dev/null 2>&1; then PYTHON=$candidate; break; fi
+  done
+fi
+[ -n "$PYTHON" ] || die "no Python found: install Python 3.11 (for example 'apt-get install python3.11 python3.11-venv')."
+"$PYTHON" -c 'import sys; sys.exit(0 if (3, 10) <= sys.version_info[:2] <= (3, 13) else 1)' \
+  || die "$PYTHON is $("$PYTHON" -V 2>&1); the ros-jazzy-* wheels need CPython 3.10 to 3.13: install Python 3.11."
+"$PYTHON" -c 'import venv, ensurepip' 2>/dev/null \
+  || die "$PYTHON cannot create virtual environments: install its venv module (for example 'apt-get install python3.11-venv')."
+[ "$(uname -m)" = x86_64 ] \
+  || die "the ros-jazzy-* wheels exist for x86_64 only; on $(uname -m) (a Raspberry Pi) install ROS 2 Jazzy from apt and use colcon, see README.md."
+command -v cmake >/dev/null 2>&1 || die "cmake not found: install CMake 3.16 or newer (for example 'apt-get install cmake')."
+command -v cc >/dev/null 2>&1 || command -v gcc >/dev/null 2>&1 \
+  || die "no C compiler found: install gcc and g++ (for example 'apt-get install build-essential')."
+command -v c++ >/dev/null 2>&1 || command -v g++ >/dev/null 2>&1 \
+  || die "no C++ compiler found: install g++ (for example 'apt-get install g++')."
+
+# A digest of the files a step depends on; the step reruns when it changes.
+digest() { cat "$@" | sha256sum | cut -c1-16; }
+stamp_ok() { [ -f "$VENV/.stamp-$1" ] && [ "$(cat "$VENV/.stamp-$1")" = "$2" ]; }
+stamp() { echo "$2" > "$VENV/.stamp-$1"; }
+
+if [ ! -x "$VENV/bin/python" ]; then
+  echo "==> creating $VENV with $("$PYTHON" -V)"
+  "$PYTHON" -m venv "$VENV"
+  # colcon must not mistake the ROS packages inside the venv for workspace packages.
+  touch "$VENV/COLCON_IGNORE"
+fi
+PIP=("$VENV/bin/python" -m pip --disable-pip-version-check)
+
+deps_key=$(digest requirements/dev.txt requirements/constraints.txt)
+if ! stamp_ok deps "$deps_key"; then
+  echo "==> installing pinned ROS 2 Jazzy wheels and tools (requirements/dev.txt)"
+  "${PIP[@]}" install --quiet -c requirements/constraints.txt -r requirements/dev.txt 2>&1 \
+    | grep -v "is ignored: it is neither a file nor a directory" || true
+  "$VENV/bin/python" -c 'import rclpy, serial, rosbags, yaml' \
+    || die "the ROS 2 wheels did not install; see the pip output above."
+  stamp deps "$deps_key"
+fi
+
+msgs_key=$(digest morphoarms_msgs/CMakeLists.txt morphoarms_msgs/package.xml morphoarms_msgs/*/*.msg morphoarms_msgs/*/*.srv morphoarms_msgs/*/*.action <<<"$deps_key")
+if ! stamp_ok msgs "$msgs_key"; then
+  echo "==> building morphoarms_msgs with rosidl into $VENV (about 25 s)"
+  rm -rf "$BUILD"
+  log=$ROOT/build/morphoarms_msgs.log
+  mkdir -p "$ROOT/build"
+  if ! { cmake -S morphoarms_msgs -B "$BUILD" -DCMAKE_INSTALL_PREFIX="$VENV" -DCMAKE_PREFIX_PATH="$VENV" \
+          -DPython3_EXECUTABLE="$VENV/bin/python" -DBUILD_TESTING=OFF \
+        && cmake --build "$BUILD" -j "$(nproc)" \
+        && cmake --install "$BUILD"; } > "$log" 2>&1; then
+    tail -n 30 "$log" >&2
+    die "building morphoarms_msgs failed; the full log is $log."
+  fi
+  "$VENV/bin/python" -c 'import morphoarms_msgs.msg, morphoarms_msgs.srv, morphoarms_msgs.action' \
+    || die "morphoarms_msgs built but does not import; see $log."
+  stamp msgs "$msgs_key"
+fi
+
+project_key=$(digest pyproject.toml <<<"$deps_key")
+if ! stamp_ok project "$project_key"; then
+  echo "==> installing this project editable (morphoarms_ros, firmware_bridge)"
+  "${PIP[@]}" install --quiet --no-deps --no-build-isolation -e . 2>&1 \
+    | grep -v "is ignored: it is neither a file nor a directory" || true
+  "$VENV/bin/python" -c 'import morphoarms_ros, firmware_bridge' || die "the project did not install."
+  stamp project "$project_key"
+fi
+echo "==> set-up complete: $VENV"
