@@ -121,3 +121,18 @@ def stance_pose(gripper: float = 0.0) -> dict[str, float]:
             pose[joint_name(limb, kind)] = STANCE[kind]
         pose[joint_name(limb, "gripper")] = gripper
     return pose
+
+
+def limits_from_params(params: Mapping[str, object]) -> JointLimits:
+    """JointLimits from flattened parameters ``joint_limits.<kind>: [lo, hi]`` (as in
+    config/robot.yaml); kinds not given keep their defaults."""
+    per_kind = {}
+    for kind in JOINT_KINDS:
+        value = params.get(f"joint_limits.{kind}")
+        if value is None:
+            continue
+        pair = list(value)  # type: ignore[arg-type]
+        if len(pair) != 2:
+            raise ValueError(f"joint_limits.{kind} must be [lower, upper], got {value!r}")
+        per_kind[kind] = (float(pair[0]), float(pair[1]))
+    return JointLimits.from_kinds(per_kind)
