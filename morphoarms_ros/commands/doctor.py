@@ -1,0 +1,187 @@
+"""``morphoarms doctor``: checks that this machine can run the suite, with a fix for each failure."""
+from __future__ import annotations
+
+import grp
+import os
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+DEFAULT_PORT = "/dev/serial/by-id/usb-Silicon_Labs_CP2102_USB_to_UART_Bridge_Controller_0001-if00-port0"
+
+# The other process of the discovery check: publishes until it is stopped or 30 s pass.
+_TALKER = """
+import sys, time, rclpy
+from std_msgs.msg import String
+rclpy.init()
+node = rclpy.create_node('morphoarms_doctor_talker')
+pub = node.create_publisher(String, sys.argv[1], 10)
+deadline = time.monotonic() + 30
+try:
+    while time.monotonic() < deadline:
+        pub.publish(String(data='hello'))
+        time.sleep(0.05)
+except KeyboardInterrupt:
+    pass
+finally:
+    node.destroy_node()
+    rclpy.try_shutdown()
+"""
+
+
+@dataclass
+class Check:
+    name: str
+    ok: bool
+    detail: str = ""
+    fix: str = ""
+    warning: bool = False  # a problem worth knowing that does not fail the doctor
+
+
+def check_rclpy() -> Check:
+    try:
+        import rclpy  # noqa: F401
+        from rclpy.node import Node  # noqa: F401
+    except Exception as exc:  # ImportError, or a missing shared library (OSError)
+        return Check("rclpy imports", False, f"{type(exc).__name__}: {exc}",
+                     "run `make setup` (dev machine) or `source /opt/ros/jazzy/setup.bash` (robot)")
+    from importlib.metadata import PackageNotFoundError, version
+    try:
+        where = f"rclpy {version('ros-jazzy-rclpy')} (PyPI wheels)"
+    except PackageNotFoundError:
+        where = f"rclpy from {Path(rclpy.__file__).parent}"
+    return Check("rclpy imports", True, where)
+
+
+def check_interfaces() -> Check:
+    try:
+        from morphoarms_msgs.action import Execute  # noqa: F401
+        from morphoarms_msgs.msg import BridgeStatus, GaitStatus, GestureCommand, HandState  # noqa: F401
+        from morphoarms_msgs.srv import CalibrateNeutral, SetMode  # noqa: F401
+    except Exception as exc:
+        return Check("morphoarms_msgs interfaces import", False, f"{type(exc).__name__}: {exc}",
+                     "run `make setup` (it builds morphoarms_msgs with rosidl), or on the robot "
+                     "`colcon build` then `source install/setup.bash`")
+    return Check("morphoarms_msgs interfaces import", True,
+                 "GestureCommand, GaitStatus, BridgeStatus, HandState, SetMode, CalibrateNeutral, Execute")
+
+
+def check_discovery(timeout: float) -> Check:
+    domain = os.environ.get("ROS_DOMAIN_ID", "0")
+    scope = os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "SUBNET (default)")
+    where = f"ROS_DOMAIN_ID={domain}, ROS_AUTOMATIC_DISCOVERY_RANGE={scope}"
+    try:
+        import rclpy
+        from std_msgs.msg import String
+    except Exception as exc:
+        return Check("two processes discover each other over DDS", False, str(exc),
+                     "fix the rclpy import first")
+    topic = f"/morphoarms_doctor_{os.getpid()}"
+    talker = subprocess.Popen([sys.executable, "-c", _TALKER, topic],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node("morphoarms_doctor", context=context)
+    received = []
+    node.create_subscription(String, topic, received.append, 10)
+    from rclpy.executors import SingleThreadedExecutor
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    start = time.monotonic()
+    try:
+        while not received and time.monotonic() - start < timeout and talker.poll() is None:
+            executor.spin_once(timeout_sec=0.05)
+    finally:
+        elapsed = time.monotonic() - start
+        talker_died = talker.poll() is not None
+        talker.terminate()
+        stderr = talker.communicate(timeout=10)[1]
+        executor.shutdown()
+        node.destroy_node()
+        context.try_shutdown()
+    if received:
+        return Check("two processes discover each other over DDS", True,
+                     f"message received after {elapsed:.2f} s ({where})")
+    if talker_died:
+        return Check("two processes discover each other over DDS", False,
+                     f"the second process failed: {stderr.strip()[-300:]}", "fix the rclpy import first")
+    fix = "set ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (or SUBNET to reach other machines)"
+    if scope.upper() not in ("OFF",):
+        fix = ("check that loopback is up and that no firewall blocks UDP on lo; with "
+               "ROS_STATIC_PEERS or a discovery server set, make sure they include this machine")
+    return Check("two processes discover each other over DDS", False,
+                 f"no message within {timeout:.0f} s ({where})", fix)
+
+
+def check_serial(port: str, explicit: bool) -> Check:
+    name = f"serial device {port}"
+    if port.startswith(("loop://", "socket://", "rfc2217://", "spy://")):
+        return Check(name, True, "a pyserial URL, no device permissions involved")
+    path = Path(port)
+    if not path.exists():
+        return Check(name, False, "not present",
+                     "plug in the STM32's USB-serial adapter, or pass --port with the path "
+                     "`ls /dev/serial/by-id/` shows", warning=not explicit)
+    if os.access(path, os.R_OK | os.W_OK):
+        return Check(name, True, f"{path.resolve()} is readable and writable")
+    try:
+        group = grp.getgrgid(path.resolve().stat().st_gid).gr_name
+    except (KeyError, OSError):
+        group = "dialout"
+    return Check(name, False, f"{path.resolve()} is not readable and writable by this user",
+                 f"sudo usermod -aG {group} $USER (then log out and in), or install the udev rule "
+                 "from README.md (Raspberry Pi install)")
+
+
+def check_config() -> Check:
+    from morphoarms_ros.config import ConfigError, config_dir
+    import yaml
+    try:
+        folder = config_dir()
+        files = sorted(folder.glob("*.yaml"))
+        for file in files:
+            yaml.safe_load(file.read_text())
+    except (ConfigError, OSError, yaml.YAMLError) as exc:
+        return Check("configuration files", False, str(exc),
+                     "restore config/ from the repository or set MORPHOARMS_CONFIG_DIR")
+    if not files:
+        return Check("configuration files", False, f"no .yaml files in {folder}",
+                     "restore config/ from the repository or set MORPHOARMS_CONFIG_DIR")
+    return Check("configuration files", True, f"{len(files)} files in {folder}")
+
+
+def configured_port() -> str:
+    """The serial_bridge_node's ``port`` from config/bridge.yaml, else the CP2102 default."""
+    from morphoarms_ros.config import ConfigError, load_node_params
+    try:
+        return str(load_node_params("bridge.yaml", "serial_bridge_node").get("port", DEFAULT_PORT))
+    except ConfigError:
+        return DEFAULT_PORT
+
+
+def run(args) -> int:
+    checks = [check_rclpy(), check_interfaces(), check_config()]
+    if checks[0].ok:
+        checks.append(check_discovery(args.timeout))
+    checks.append(check_serial(args.port or configured_port(), explicit=bool(args.port)))
+    failed = 0
+    for check in checks:
+        label = "ok" if check.ok else ("warn" if check.warning else "FAIL")
+        failed += not check.ok and not check.warning
+        print(f"[{label:>4}] {check.name}: {check.detail}")
+        if not check.ok and check.fix:
+            print(f"       fix: {check.fix}")
+    print("doctor: all checks passed" if not failed else f"doctor: {failed} check(s) failed")
+    return 1 if failed else 0
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser("doctor", help="check that this machine can run the suite",
+                                   description=__doc__)
+    parser.add_argument("--port", help="serial device to check (default: the port in config/bridge.yaml; "
+                                       "a warning only when that is absent)")
+    parser.add_argument("--timeout", type=float, default=8.0,
+                        help="seconds to wait for DDS discovery (default 8)")
+    parser.set_defaults(func=run)
