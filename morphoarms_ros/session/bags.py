@@ -1,0 +1,397 @@
+"""Reading and writing rosbag2 bags (mcap and sqlite3) with the pure-Python ``rosbags``.
+
+The reader copes with what real ``ros2 bag record`` produces (see
+../shared/data/rosbag2_fixtures/README.md): metadata versions 4 to 9, single storage files
+without metadata.yaml, a metadata.yaml whose QoS disagrees with the storage file (rosbags
+then yields no messages from the folder, so the storage files are read directly), stored
+definitions that are wrong or are raw .srv text (types are taken from the Jazzy typestore
+plus our morphoarms_msgs first, stored definitions only for types neither knows, and a
+topic whose type cannot be built is reported, never fatal).
+"""
+from __future__ import annotations
+
+import heapq
+import sys
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+from typing import Any, Iterable, Iterator, Sequence
+
+MSG_PACKAGE = "morphoarms_msgs"
+STORAGES = ("mcap", "sqlite3")
+_STORAGE_SUFFIXES = {".mcap": "mcap", ".db3": "sqlite3"}
+
+
+class BagError(Exception):
+    """A bag cannot be opened, read or written; the message says why, for a person."""
+
+
+@dataclass(frozen=True)
+class TopicSummary:
+    name: str
+    msgtype: str
+    count: int
+    decodable: bool
+    problem: str = ""
+
+
+@dataclass(frozen=True)
+class BagInfo:
+    path: Path
+    storage: str
+    metadata_version: int | None
+    start_ns: int
+    end_ns: int
+    message_count: int
+    topics: dict[str, TopicSummary]
+    notes: tuple[str, ...] = ()
+
+    @property
+    def duration_s(self) -> float:
+        return max(0, self.end_ns - self.start_ns) / 1e9
+
+    def describe(self) -> str:
+        lines = [f"{self.path}: {self.storage}, metadata "
+                 f"{'v' + str(self.metadata_version) if self.metadata_version else 'none'}, "
+                 f"{self.message_count} messages over {self.duration_s:.3f} s"]
+        for topic in sorted(self.topics.values(), key=lambda t: t.name):
+            state = "" if topic.decodable else f"  (cannot decode: {topic.problem})"
+            lines.append(f"  {topic.name:<40} {topic.msgtype:<45} {topic.count:>8}{state}")
+        lines.extend(f"  note: {note}" for note in self.notes)
+        return "\n".join(lines)
+
+
+@dataclass(frozen=True)
+class BagMessage:
+    topic: str
+    msgtype: str
+    log_time_ns: int
+    raw: bytes
+
+
+def msg_definitions_dir() -> Path:
+    """Folder with the .msg files of morphoarms_msgs: the repository's, else the installed."""
+    repo = Path(__file__).resolve().parents[2] / MSG_PACKAGE / "msg"
+    if repo.is_dir():
+        return repo
+    for prefix in (Path(sys.prefix),):
+        installed = prefix / "share" / MSG_PACKAGE / "msg"
+        if installed.is_dir():
+            return installed
+    try:
+        from ament_index_python.packages import get_package_share_directory
+
+        return Path(get_package_share_directory(MSG_PACKAGE)) / "msg"
+    except Exception as exc:
+        raise BagError(f"cannot find the {MSG_PACKAGE} .msg files: {exc}") from exc
+
+
+@lru_cache(maxsize=1)
+def session_typestore():
+    """Jazzy's standard types plus morphoarms_msgs/msg/*, registered from the .msg text."""
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    types: dict[str, Any] = {}
+    for path in sorted(msg_definitions_dir().glob("*.msg")):
+        types.update(get_types_from_msg(path.read_text(), f"{MSG_PACKAGE}/msg/{path.stem}"))
+    store.register(types)
+    return store
+
+
+def _types_from_stored(text: str, msgtype: str) -> dict[str, Any]:
+    """Types from a stored .msg definition; a service event whose stored definition is the
+    raw .srv text (what rosbag2 writes) becomes ServiceEventInfo + request[<=1] + response[<=1]."""
+    from rosbags.typesys import get_types_from_msg
+
+    package, kind, name = msgtype.split("/")
+    if kind == "srv" and name.endswith("_Event") and "\n---" in "\n" + text:
+        service = name[: -len("_Event")]
+        request, response = ("\n" + text).split("\n---", 1)
+        types = dict(get_types_from_msg(request, f"{package}/srv/{service}_Request"))
+        types.update(get_types_from_msg(response.split("\n---")[0], f"{package}/srv/{service}_Response"))
+        event = (f"service_msgs/ServiceEventInfo info\n"
+                 f"{package}/srv/{service}_Request[<=1] request\n"
+                 f"{package}/srv/{service}_Response[<=1] response\n")
+        types.update(get_types_from_msg(event, msgtype))
+        # get_types_from_msg files every type under <pkg>/msg/; services live in <pkg>/srv/.
+        wrong, right = f"{package}/srv/msg/", f"{package}/srv/"
+        return {key.replace(wrong, right): _renamed(value, wrong, right)
+                for key, value in types.items()}
+    return get_types_from_msg(text, msgtype)
+
+
+def _renamed(value: Any, old: str, new: str) -> Any:
+    if isinstance(value, str):
+        return value.replace(old, new)
+    if isinstance(value, tuple) and not hasattr(value, "_fields"):
+        return tuple(_renamed(v, old, new) for v in value)
+    if isinstance(value, list):
+        return [_renamed(v, old, new) for v in value]
+    return value
+
+
+def _fail(path: Path, exc: BaseException) -> BagError:
+    text = str(exc) or type(exc).__name__
+    return BagError(f"cannot read bag {path}: {text} (is it truncated or corrupt?)")
+
+
+class SessionBag:
+    """An open bag: ``info``, ``messages(topics)`` in log-time order, ``decode(message)``."""
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+        if not self.path.exists():
+            raise BagError(f"no bag at {self.path}")
+        if self.path.is_dir() and not (self.path / "metadata.yaml").exists():
+            files = sorted(p for p in self.path.iterdir() if p.suffix in _STORAGE_SUFFIXES)
+            if len(files) != 1:
+                found = ", ".join(p.name for p in files) or "no .mcap or .db3 file"
+                raise BagError(f"{self.path} has no metadata.yaml and is not one bag "
+                               f"({found}); give the storage file itself")
+            self.path = files[0]
+        self._readers: list[Any] = []
+        self._connections: list[Any] = []
+        self._types: dict[str, str] = {}  # msgtype -> problem ("" when decodable)
+        self._typestore = None
+        self.info: BagInfo | None = None
+
+    def __enter__(self) -> "SessionBag":
+        self.open()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # --- opening -------------------------------------------------------------------------
+    def open(self) -> None:
+        from rosbags.rosbag2 import Reader
+
+        notes: list[str] = []
+        version = None
+        try:
+            reader = Reader(self.path)
+            reader.open()
+        except Exception as exc:
+            raise _fail(self.path, exc) from None
+        self._readers = [reader]
+        if self.path.is_dir():
+            version = self._metadata_version()
+            if reader.message_count and self._yields_nothing(reader):
+                # The metadata's QoS does not match the storage file's, so rosbags filters
+                # everything out; the storage files themselves hold the truth.
+                notes.append("metadata.yaml disagrees with its storage file; "
+                             "read the storage file(s) directly")
+                self._reopen_storage_files(reader)
+        else:
+            notes.append("single storage file without metadata.yaml")
+        self._connections = [c for r in self._readers for c in r.connections]
+        self._build_types(notes)
+        self.info = self._summarise(version, notes)
+
+    def _metadata_version(self) -> int | None:
+        import yaml
+
+        try:
+            meta = yaml.safe_load((self.path / "metadata.yaml").read_text())
+            return int(meta["rosbag2_bagfile_information"]["version"])
+        except Exception:
+            return None
+
+    @staticmethod
+    def _yields_nothing(reader) -> bool:
+        try:
+            return next(iter(reader.messages()), None) is None
+        except Exception:
+            return False
+
+    def _reopen_storage_files(self, directory_reader) -> None:
+        from rosbags.rosbag2 import Reader
+
+        files = sorted(p for p in self.path.iterdir() if p.suffix in _STORAGE_SUFFIXES)
+        readers = []
+        try:
+            for file in files:
+                file_reader = Reader(file)
+                file_reader.open()
+                readers.append(file_reader)
+        except Exception as exc:
+            for r in readers:
+                r.close()
+            raise _fail(self.path, exc) from None
+        if readers:
+            directory_reader.close()
+            self._readers = readers
+
+    def _build_types(self, notes: list[str]) -> None:
+        from rosbags.interfaces import MessageDefinitionFormat
+        from rosbags.typesys import get_types_from_msg, get_typestore, Stores
+
+        base = session_typestore()
+        store = get_typestore(Stores.EMPTY)
+        store.register(base.fielddefs)
+        for conn in self._connections:
+            if conn.msgtype in self._types:
+                continue
+            if conn.msgtype in store.fielddefs:
+                self._types[conn.msgtype] = ""
+                continue
+            if conn.msgdef.format != MessageDefinitionFormat.MSG or not conn.msgdef.data:
+                self._types[conn.msgtype] = "unknown type and no usable stored definition"
+                continue
+            try:
+                store.register(_types_from_stored(conn.msgdef.data, conn.msgtype))
+                store.get_msgdef(conn.msgtype)
+                self._types[conn.msgtype] = ""
+            except Exception as exc:
+                first_line = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+                self._types[conn.msgtype] = f"stored definition unusable ({first_line})"
+        self._typestore = store
+        bad = sorted(t for t, p in self._types.items() if p)
+        if bad:
+            notes.append(f"{len(bad)} type(s) cannot be decoded: {', '.join(bad)}")
+
+    def _summarise(self, version, notes) -> BagInfo:
+        counts: dict[str, int] = {}
+        types: dict[str, str] = {}
+        for conn in self._connections:
+            counts[conn.topic] = counts.get(conn.topic, 0) + conn.msgcount
+            types.setdefault(conn.topic, conn.msgtype)
+        topics = {name: TopicSummary(name, types[name], counts[name],
+                                     not self._types[types[name]], self._types[types[name]])
+                  for name in counts}
+        readers = self._readers
+        total = sum(r.message_count for r in readers)
+        start = min((r.start_time for r in readers if r.message_count), default=0)
+        end = max((r.end_time for r in readers if r.message_count), default=0)
+        storage = self._storage_name()
+        return BagInfo(self.path, storage, version, start, end, total, topics, tuple(notes))
+
+    def _storage_name(self) -> str:
+        if self.path.is_file():
+            return _STORAGE_SUFFIXES.get(self.path.suffix, self.path.suffix)
+        suffixes = {p.suffix for p in self.path.iterdir() if p.suffix in _STORAGE_SUFFIXES}
+        return ",".join(sorted(_STORAGE_SUFFIXES[s] for s in suffixes)) or "unknown"
+
+    def close(self) -> None:
+        for reader in self._readers:
+            try:
+                reader.close()
+            except Exception:
+                pass
+        self._readers = []
+
+    # --- reading -------------------------------------------------------------------------
+    def topics_of_type(self, msgtype: str) -> list[str]:
+        assert self.info is not None
+        return sorted(t.name for t in self.info.topics.values() if t.msgtype == msgtype)
+
+    def messages(self, topics: Iterable[str] | None = None) -> Iterator[BagMessage]:
+        """Messages of ``topics`` (all when None) in log-time order (stable across files)."""
+        wanted = None if topics is None else set(topics)
+        streams = []
+        for reader in self._readers:
+            conns = [c for c in reader.connections if wanted is None or c.topic in wanted]
+            if conns:
+                streams.append(reader.messages(connections=conns))
+        try:
+            for conn, stamp, raw in heapq.merge(*streams, key=lambda item: item[1]):
+                yield BagMessage(conn.topic, conn.msgtype, stamp, bytes(raw))
+        except BagError:
+            raise
+        except Exception as exc:
+            raise _fail(self.path, exc) from None
+
+    def can_decode(self, msgtype: str) -> bool:
+        return self._types.get(msgtype, "x") == ""
+
+    def decode(self, message: BagMessage) -> Any:
+        if not self.can_decode(message.msgtype):
+            raise BagError(f"{message.topic}: cannot decode {message.msgtype}: "
+                           f"{self._types.get(message.msgtype, 'not in this bag')}")
+        try:
+            return self._typestore.deserialize_cdr(message.raw, message.msgtype)
+        except Exception as exc:
+            raise BagError(f"{message.topic}: a {message.msgtype} message at "
+                           f"{message.log_time_ns} ns does not decode: {exc}") from None
+
+
+def read_all(path: str | Path, topics: Sequence[str] | None = None) -> tuple[BagInfo, list[tuple[BagMessage, Any]]]:
+    """Every decodable message of ``topics`` with its decoded value (for small bags, tests)."""
+    with SessionBag(path) as bag:
+        out = [(m, bag.decode(m)) for m in bag.messages(topics) if bag.can_decode(m.msgtype)]
+        return bag.info, out
+
+
+# --- writing -----------------------------------------------------------------------------
+@dataclass
+class BagWriter:
+    """Writes a rosbag2 bag (metadata v9) with our types' definitions stored.
+
+    ``add_topic(name, msgtype, qos)`` then ``write(name, log_time_ns, raw_cdr)``, or
+    ``write_message(name, log_time_ns, msg)`` for a rosbags message object.
+    """
+
+    path: Path
+    storage: str = "mcap"
+    version: int = 9
+    _writer: Any = None
+    _connections: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self):
+        from rosbags.rosbag2 import StoragePlugin, Writer
+
+        self.path = Path(self.path)
+        if self.storage not in STORAGES:
+            raise BagError(f"unknown storage {self.storage!r}; choose {' or '.join(STORAGES)}")
+        if self.path.exists():
+            raise BagError(f"{self.path} exists already; choose a new folder for the bag")
+        plugin = StoragePlugin.MCAP if self.storage == "mcap" else StoragePlugin.SQLITE3
+        try:
+            self._writer = Writer(self.path, version=self.version, storage_plugin=plugin)
+            self._writer.open()
+        except Exception as exc:
+            raise BagError(f"cannot create bag {self.path}: {exc}") from None
+
+    def __enter__(self) -> "BagWriter":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def add_topic(self, topic: str, msgtype: str, qos: Sequence[Any] = ()) -> None:
+        if topic in self._connections:
+            return
+        store = session_typestore()
+        if msgtype not in store.fielddefs:
+            raise BagError(f"{topic}: type {msgtype} is unknown to the session typestore")
+        self._connections[topic] = self._writer.add_connection(
+            topic, msgtype, typestore=store, offered_qos_profiles=list(qos))
+
+    def has_topic(self, topic: str) -> bool:
+        return topic in self._connections
+
+    def write(self, topic: str, log_time_ns: int, raw: bytes) -> None:
+        self._writer.write(self._connections[topic], int(log_time_ns), raw)
+
+    def write_message(self, topic: str, log_time_ns: int, message: Any) -> None:
+        conn = self._connections[topic]
+        self.write(topic, log_time_ns, session_typestore().serialize_cdr(message, conn.msgtype))
+
+    def close(self) -> None:
+        if self._writer is not None:
+            self._writer.close()
+            self._writer = None
+
+
+def default_qos(reliable: bool = True, depth: int = 100, transient_local: bool = False):
+    """A rosbags QoS profile as rosbag2 stores it (used for what we offered when recording)."""
+    from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness,
+                                    QosReliability, QosTime)
+
+    infinite = QosTime(sec=9223372036, nsec=854775807)
+    return Qos(history=QosHistory.KEEP_LAST, depth=depth,
+               reliability=QosReliability.RELIABLE if reliable else QosReliability.BEST_EFFORT,
+               durability=QosDurability.TRANSIENT_LOCAL if transient_local else QosDurability.VOLATILE,
+               deadline=infinite, lifespan=infinite, liveliness=QosLiveliness.AUTOMATIC,
+               liveliness_lease_duration=infinite, avoid_ros_namespace_conventions=False)

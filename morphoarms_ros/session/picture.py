@@ -1,0 +1,119 @@
+"""The session picture: the top-down body path (start, object, box), the joint angles over
+time and the commands on the timeline. matplotlib with the Agg backend (no display)."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Sequence
+
+from morphoarms_ros.session.report import CommandEvent, PrimitiveEvent
+
+
+@dataclass(frozen=True)
+class TaskLayout:
+    """Where the paper's task puts things, in the body-pose frame (m): the robot starts at
+    ``start``; the object (a tennis ball) and the box 0.2 m from it."""
+    start: tuple[float, float] = (0.0, 0.0)
+    object: tuple[float, float] | None = None
+    box: tuple[float, float] | None = None
+
+
+@dataclass
+class SessionTrace:
+    """What the picture draws: sampled over the session, t in seconds from its start."""
+    body: list[tuple[float, float, float, float]] = field(default_factory=list)  # t, x, y, yaw
+    joint_times: list[float] = field(default_factory=list)
+    joints: dict[str, list[float]] = field(default_factory=dict)
+    commands: list[CommandEvent] = field(default_factory=list)
+    primitives: list[PrimitiveEvent] = field(default_factory=list)
+
+    def add_joints(self, t: float, positions: dict[str, float]) -> None:
+        index = len(self.joint_times)
+        self.joint_times.append(t)
+        for name, value in positions.items():
+            series = self.joints.setdefault(name, [math.nan] * index)
+            series.append(value)
+        for name, series in self.joints.items():
+            if len(series) < index + 1:
+                series.append(math.nan)
+
+
+def draw_session(trace: SessionTrace, path: str | Path, layout: TaskLayout | None = None,
+                 title: str = "MorphoArms session") -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    layout = layout or TaskLayout()
+    fig = plt.figure(figsize=(13, 7.5))
+    grid = fig.add_gridspec(2, 2, width_ratios=(1, 1.6), height_ratios=(3, 1))
+    ax_path = fig.add_subplot(grid[:, 0])
+    ax_joints = fig.add_subplot(grid[0, 1])
+    ax_cmds = fig.add_subplot(grid[1, 1], sharex=ax_joints)
+
+    _draw_path(ax_path, trace, layout)
+    _draw_joints(ax_joints, trace)
+    _draw_timeline(ax_cmds, trace)
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def _draw_path(ax, trace: SessionTrace, layout: TaskLayout) -> None:
+    if trace.body:
+        xs = [b[1] for b in trace.body]
+        ys = [b[2] for b in trace.body]
+        ax.plot(xs, ys, "-", color="tab:blue", lw=2, label="body path")
+        t, x, y, yaw = trace.body[-1]
+        ax.annotate("", xy=(x + 0.15 * math.cos(yaw), y + 0.15 * math.sin(yaw)), xytext=(x, y),
+                    arrowprops=dict(arrowstyle="->", color="tab:blue", lw=2))
+        ax.plot([x], [y], "o", color="tab:blue", ms=6, label="end")
+    ax.plot(*layout.start, "s", color="tab:green", ms=11, label="start")
+    if layout.object is not None:
+        ax.plot(*layout.object, "o", color="gold", mec="k", ms=12, label="object")
+    if layout.box is not None:
+        ax.plot(*layout.box, "s", color="saddlebrown", ms=14, alpha=0.7, label="box")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(True, alpha=0.3)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title("body path, top-down")
+    ax.legend(loc="best", fontsize=8)
+
+
+def _draw_joints(ax, trace: SessionTrace) -> None:
+    kinds = {"shoulder": "-", "upper_arm": "--", "forearm": ":", "gripper": "-."}
+    colors = {"front": "tab:red", "right": "tab:blue", "back": "tab:gray", "left": "tab:green"}
+    for name in sorted(trace.joints):
+        limb, _, kind = name.partition("_")
+        ax.plot(trace.joint_times, [math.degrees(v) for v in trace.joints[name]],
+                kinds.get(kind, "-"), color=colors.get(limb, None), lw=1, label=name)
+    for prim in trace.primitives:
+        ax.axvspan(prim.t_start, prim.t_end, color="tab:orange", alpha=0.06)
+    ax.set_ylabel("joint angle (deg)")
+    ax.set_title("joint commands")
+    ax.grid(True, alpha=0.3)
+    if trace.joints:
+        ax.legend(loc="upper left", fontsize=6, ncol=4)
+
+
+def _draw_timeline(ax, trace: SessionTrace) -> None:
+    for prim in trace.primitives:
+        ax.barh(1, prim.t_end - prim.t_start, left=prim.t_start, height=0.5,
+                color="tab:orange", alpha=0.6, edgecolor="k", lw=0.5)
+    for i, cmd in enumerate(trace.commands):
+        row = 0 if cmd.hand == "right" else 0.35
+        ax.plot([cmd.t], [row], "v" if cmd.accepted else "x",
+                color="tab:green" if cmd.accepted else "tab:red", ms=7)
+        ax.annotate(cmd.command, (cmd.t, row), xytext=(0, 6 + 9 * (i % 2)),
+                    textcoords="offset points", fontsize=6, rotation=35)
+    ax.set_yticks([0, 0.35, 1], ["right hand", "left hand", "primitives"])
+    ax.set_ylim(-0.4, 1.6)
+    ax.set_xlabel("session time (s)")
+    ax.grid(True, axis="x", alpha=0.3)
