@@ -1,0 +1,474 @@
+"""The bridge core: a pure, deterministic model of the host side of the serial link.
+
+The node (with a transport thread) and the session replay (``morphoarms replay --mode
+core``) drive the same object, so both produce exactly the same bytes. It never reads a
+clock: every call takes ``t``, seconds on any monotonic time base.
+
+Usage::
+
+    config = BridgeConfig.from_params(flat_params)   # config/bridge.yaml + config/robot.yaml
+    core = BridgeCore("ticks", config)                # or "morphogear"
+    out = core.startup(t)          # on every (re)connect: frames due now; the rest follow
+    core.set_goals({"front_shoulder": 0.1}, t)        # LimitError: refused, nothing kept
+    out += core.due_frames(t)      # call often: start-up, commands, goals (rate-limited,
+                                   # latest wins), heartbeats / torque polls
+    frames = core.on_reply_bytes(data, t)             # updates stats and joint positions
+    core.stats                     # BridgeStats (the BridgeStatus counters)
+    core.joint_positions           # {joint: rad}: ticks present positions, or for
+                                   # morphogear the last goals the firmware acknowledged
+    core.request_torque(on, t); core.request_reboot(t)
+
+Goals merge (a message may carry a subset of joints). For ``morphogear`` a 0x01 frame is
+only sent once all 12 limb joints have a goal and a 0x02 once all 4 grippers have one.
+"""
+from __future__ import annotations
+
+import math
+from collections import OrderedDict, deque
+from dataclasses import dataclass, field, fields
+from typing import Any, Mapping
+
+from firmware_bridge import morphogear, ticks
+from firmware_bridge.codec import Frame
+from firmware_bridge.joints import (JOINT_NAMES, LIMB_KINDS, LIMBS, JointLimits, LimitError,
+                                    joint_name, limits_from_params, split_joint_name)
+from firmware_bridge.servo import KIND_MODELS, TicksCalibration, load_models
+
+PROFILES = ("morphogear", "ticks")
+DEFAULT_PORT = "/dev/serial/by-id/usb-Silicon_Labs_CP2102_USB_to_UART_Bridge_Controller_0001-if00-port0"
+
+
+def _default_mx_constant(limb: str, kind: str) -> int:
+    return morphogear.DEFAULT_MX_CONSTANTS[morphogear.DEFAULT_SLOTS[limb]][LIMB_KINDS.index(kind)]
+
+
+def _table() -> list[tuple[str, Any, str, tuple[float, float] | None]]:
+    rows: list[tuple[str, Any, str, tuple[float, float] | None]] = [
+        ("profile", "morphogear", "wire profile: morphogear (today's firmware) or ticks", None),
+        ("port", DEFAULT_PORT, "pyserial URL or device path (loop://, /dev/ttyUSB0, a pty)", None),
+        ("baud", morphogear.BAUD, "baud rate", (1200, 4_000_000)),
+        ("write_rate", 50.0, "most goal updates per second (latest goal wins)", (0.1, 1000.0)),
+        ("reply_timeout", 0.1, "seconds after which an unanswered frame counts as missing",
+         (0.001, 10.0)),
+        ("stale_reconnect", 2.0, "seconds of firmware silence (while frames are unanswered) "
+                                 "before the port is reopened; 0 never", (0.0, 60.0)),
+        ("reconnect_backoff_min", 0.1, "first wait before reopening a lost port (s)", (0.01, 10.0)),
+        ("reconnect_backoff_max", 2.0, "longest wait between reopening attempts (s)", (0.01, 60.0)),
+        ("read_timeout", 0.005, "serial read timeout of the I/O thread (s)", (0.0005, 1.0)),
+        ("mx_speed", morphogear.MX_SPEED_STARTUP, "MX Moving Speed sent at start-up (0.114 rpm units)",
+         (0, 1023)),
+        ("ax_speed", morphogear.AX_SPEED_STARTUP, "AX Moving Speed sent at start-up (0 = maximum)",
+         (0, 1023)),
+        ("morphogear.startup_delay", 0.5, "wait after reboot and after speeds at start-up (s)",
+         (0.0, 5.0)),
+        ("morphogear.torque_poll_period", 1.0, "seconds between 0x04 torque reads (keep-alive "
+                                               "and upper-arm efforts); 0 never", (0.0, 60.0)),
+        ("morphogear.speed_order", [], "the 16 joints in 0x03 order; empty: 12 MX slot-major, "
+                                       "then 4 AX", None),
+    ]
+    for limb in LIMBS:
+        rows.append((f"morphogear.slots.{limb}", morphogear.DEFAULT_SLOTS[limb],
+                     f"firmware slot (0..3) of the {limb} limb", (0, 3)))
+    for limb in LIMBS:
+        for kind in LIMB_KINDS:
+            rows.append((f"morphogear.calibration.{joint_name(limb, kind)}",
+                         _default_mx_constant(limb, kind),
+                         "servo-frame degrees c of the joint (value = c -/+ angle)", (0, 360)))
+        rows.append((f"morphogear.calibration.{joint_name(limb, 'gripper')}",
+                     morphogear.DEFAULT_AX_CONSTANT, "AX value c (value = c + angle)", (0, 300)))
+    rows += [
+        ("ticks.heartbeat_period", 0.1, "heartbeat when nothing else was sent for this long (s)",
+         (0.01, 10.0)),
+        ("ticks.watchdog_hold", 0.3, "firmware holds position after this much host silence (s)",
+         (0.01, 60.0)),
+        ("ticks.watchdog_torque_off", 2.0, "firmware turns torque off after this much silence (s)",
+         (0.01, 65.0)),
+    ]
+    models = load_models()
+    for index, name in enumerate(JOINT_NAMES):
+        model = models[KIND_MODELS[split_joint_name(name)[1]]]
+        rows += [
+            (f"ticks.{name}.servo_id", index + 1, "Dynamixel id (1..16, bit id-1 of a goal mask)",
+             (1, 16)),
+            (f"ticks.{name}.model", model.name, f"servo model ({', '.join(models)})", None),
+            (f"ticks.{name}.zero_tick", model.centre, "tick at joint angle 0", (0, 4095)),
+            (f"ticks.{name}.direction", 1, "1 or -1: sign of joint angle vs. tick", (-1, 1)),
+        ]
+    return rows
+
+
+#: (name, default, description, range) of every bridge parameter: the node declares them,
+#: config/bridge.yaml holds the same values, BridgeConfig.from_params reads them.
+PARAMETERS: tuple[tuple[str, Any, str, tuple[float, float] | None], ...] = tuple(_table())
+
+
+def default_params() -> dict[str, Any]:
+    return {name: default for name, default, _, _ in PARAMETERS}
+
+
+@dataclass
+class BridgeConfig:
+    """Everything the core needs; build it with :meth:`from_params`."""
+
+    params: dict[str, Any]
+    limits: JointLimits
+    morphogear: morphogear.MorphogearCalibration
+    ticks: TicksCalibration
+
+    @classmethod
+    def from_params(cls, params: Mapping[str, Any] | None = None) -> "BridgeConfig":
+        """From flat parameters (``load_node_params("bridge.yaml", "serial_bridge_node")``
+        merged with robot.yaml's ``joint_limits.*``); missing keys take the defaults.
+        ValueError names a bad value."""
+        merged = default_params()
+        merged.update(params or {})
+        if merged["profile"] not in PROFILES:
+            raise ValueError(f"profile must be one of {PROFILES}, got {merged['profile']!r}")
+        for name, _, _, bounds in PARAMETERS:
+            value = merged[name]
+            if bounds is not None and not (isinstance(value, (int, float)) and
+                                           bounds[0] <= value <= bounds[1]):
+                raise ValueError(f"{name} = {value!r} is outside [{bounds[0]}, {bounds[1]}]")
+        limits = limits_from_params(merged)
+        slots = {limb: int(merged[f"morphogear.slots.{limb}"]) for limb in LIMBS}
+        inverse = {slot: limb for limb, slot in slots.items()}
+        if len(inverse) != 4:
+            raise ValueError(f"morphogear.slots must give each limb its own slot, got {slots}")
+        cal = lambda name: int(merged[f"morphogear.calibration.{name}"])  # noqa: E731
+        mg = morphogear.MorphogearCalibration(
+            slots=slots,
+            mx_constants=tuple(tuple(cal(joint_name(inverse[s], k)) for k in LIMB_KINDS)
+                               for s in range(4)),
+            ax_constants=tuple(cal(joint_name(inverse[s], "gripper")) for s in range(4)),
+            speed_order=tuple(merged["morphogear.speed_order"] or ()))
+        if merged["ticks.watchdog_hold"] > merged["ticks.watchdog_torque_off"]:
+            raise ValueError("ticks.watchdog_hold must not exceed ticks.watchdog_torque_off")
+        return cls(params=merged, limits=limits, morphogear=mg,
+                   ticks=TicksCalibration.from_params(merged, limits))
+
+    def __getitem__(self, name: str) -> Any:
+        return self.params[name]
+
+
+@dataclass
+class BridgeStats:
+    """The counters of morphoarms_msgs/BridgeStatus, plus what the firmware reports."""
+
+    frames_sent: int = 0
+    frames_acknowledged: int = 0
+    replies_missing: int = 0
+    checksum_errors: int = 0
+    bytes_discarded: int = 0
+    reconnects: int = 0
+    goals_rejected: int = 0
+    last_round_trip: float = -1.0
+    #: ticks only: frames the firmware said it refused, its own count of bad frames
+    #: received (latest value), and the latest servo error bytes that were non-zero.
+    firmware_rejected: int = 0
+    firmware_rx_errors: int = 0
+    servo_errors: dict[int, int] = field(default_factory=dict)
+    #: ticks only: times the firmware watchdog had turned torque off (start-up replayed).
+    watchdog_trips: int = 0
+
+    def as_dict(self) -> dict[str, Any]:
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+@dataclass
+class _Sent:
+    t: float
+    cmd: int
+    goals: dict[str, float] | None = None
+
+
+class BridgeCore:
+    """Host side of the link for one profile; see the module docstring."""
+
+    def __init__(self, profile_name: str, config: BridgeConfig):
+        if profile_name not in PROFILES:
+            raise ValueError(f"profile must be one of {PROFILES}, got {profile_name!r}")
+        self.profile = profile_name
+        self.config = config
+        self.limits = config.limits
+        self.stats = BridgeStats()
+        self.joint_positions: dict[str, float] = {}
+        self.joint_efforts: dict[str, float] = {}
+        #: Increments whenever joint_positions / joint_efforts change.
+        self.joint_state_version = 0
+        self.firmware_flags = 0
+        self.started = False
+        self.startups = 0
+        self._goals: dict[str, float] = {}
+        self._sent_goals: dict[str, float] = {}
+        self._dirty = False
+        self._last_goal_t = -math.inf
+        self._last_send_t = -math.inf
+        self._last_poll_t = -math.inf
+        self._schedule: deque[tuple[float, bytes, int]] = deque()
+        self._commands: deque[tuple[bytes, int]] = deque()
+        self._outstanding: "OrderedDict[int, _Sent]" = OrderedDict()
+        self._fifo: deque[_Sent] = deque()
+        self._unanswered_since: float | None = None
+        self._seq = 0
+        self._new_decoder()
+
+    # -- inputs -------------------------------------------------------------------------
+    def startup(self, t: float) -> list[bytes]:
+        """Begin the start-up sequence (call on every connect). Forgets frames in flight,
+        keeps the goals and replays the latest once start-up is done. Returns the frames
+        due at ``t``; later ones come from :meth:`due_frames`."""
+        if self.startups:
+            self.stats.reconnects += 1
+        self.startups += 1
+        self._begin_startup(t)
+        return self.due_frames(t)
+
+    def request_reboot(self, t: float) -> None:
+        """Reboot the firmware: the start-up sequence again (goals replayed afterwards)."""
+        if self.profile == "ticks":
+            self._commands.append((ticks.encode_reboot(self._next_seq()), ticks.REBOOT))
+        self._begin_startup(t, reboot_sent=self.profile == "ticks")
+
+    def request_torque(self, enable: bool, t: float) -> None:
+        """Queue a torque on/off frame. ValueError for ``morphogear`` off: that firmware
+        has no torque-off command."""
+        if self.profile == "morphogear":
+            if not enable:
+                raise ValueError("the morphogear firmware has no torque-off command "
+                                 "(0x05 only enables torque)")
+            self._commands.append((morphogear.encode_frame(morphogear.TORQUE_ENABLE),
+                                   morphogear.TORQUE_ENABLE))
+        else:
+            self._commands.append((ticks.encode_torque(enable, self._next_seq()), ticks.TORQUE))
+
+    def set_goals(self, goals: Mapping[str, float], t: float) -> None:
+        """Validate and merge goals; the latest wins. LimitError (counted in
+        ``stats.goals_rejected``) if any joint is unknown, not finite, outside its limits or
+        its servo's range: then none of the message is kept."""
+        try:
+            self.validate(goals)
+        except LimitError:
+            self.stats.goals_rejected += 1
+            raise
+        self._goals.update({name: float(angle) for name, angle in goals.items()})
+        self._dirty = True
+
+    def validate(self, goals: Mapping[str, float]) -> None:
+        """LimitError unless every goal is encodable within limits; changes nothing."""
+        self.limits.check_all(goals)
+        for name, angle in goals.items():
+            if self.profile == "morphogear":
+                self.config.morphogear.servo_value(name, angle, self.limits)
+            else:
+                self.config.ticks.joints[name].to_ticks(angle)
+
+    def on_reply_bytes(self, data: bytes, t: float) -> list[Frame]:
+        """Feed bytes read from the port; returns the valid frames and accounts for them."""
+        frames = self._decoder.feed(data)
+        counts = self._decoder.counts
+        self.stats.checksum_errors = self._base_checksum + counts.checksum_errors
+        self.stats.bytes_discarded = self._base_discarded + counts.bytes_discarded
+        for frame in frames:
+            if self.profile == "morphogear":
+                self._on_morphogear_reply(frame, t)
+            elif frame.cmd == ticks.STATUS:
+                self._on_status(frame, t)
+        return frames
+
+    # -- outputs ------------------------------------------------------------------------
+    def due_frames(self, t: float) -> list[bytes]:
+        """Frames to write now, in order: start-up, queued commands, the latest goal (at most
+        ``write_rate`` per second, only when it changed), then a heartbeat or torque poll."""
+        self._expire(t)
+        out: list[bytes] = []
+        while self._schedule and self._schedule[0][0] <= t:
+            _, frame, cmd = self._schedule.popleft()
+            self._record(frame, cmd, t)
+            out.append(frame)
+        if self._schedule:
+            return out
+        self.started = True
+        while self._commands:
+            frame, cmd = self._commands.popleft()
+            self._record(frame, cmd, t)
+            out.append(frame)
+        if self._dirty and t - self._last_goal_t >= 1.0 / self.config["write_rate"]:
+            goal_frames = self._goal_frames()
+            if goal_frames:
+                self._last_goal_t = t
+                for frame, cmd, goals in goal_frames:
+                    self._record(frame, cmd, t, goals)
+                    out.append(frame)
+        out += self._keepalive(t)
+        return out
+
+    def silent_for(self, t: float) -> float:
+        """Seconds since the oldest frame sent after the last reply (0 if all answered)."""
+        return 0.0 if self._unanswered_since is None else t - self._unanswered_since
+
+    @property
+    def goals(self) -> dict[str, float]:
+        return dict(self._goals)
+
+    # -- internals ----------------------------------------------------------------------
+    def _new_decoder(self) -> None:
+        self._base_checksum = self.stats.checksum_errors
+        self._base_discarded = self.stats.bytes_discarded
+        self._decoder = morphogear.Decoder() if self.profile == "morphogear" else ticks.Decoder()
+
+    def _begin_startup(self, t: float, reboot_sent: bool = False) -> None:
+        self._new_decoder()
+        self._outstanding.clear()
+        self._fifo.clear()
+        self._unanswered_since = None
+        self._schedule.clear()
+        self.started = False
+        self._dirty = bool(self._goals)
+        self._sent_goals = {}
+        self._last_goal_t = -math.inf
+        self._last_poll_t = t
+        due = t
+        if self.profile == "morphogear":
+            mg = self.config.morphogear
+            steps = morphogear.startup_frames(mg, int(self.config["mx_speed"]),
+                                              int(self.config["ax_speed"]))
+            delay = self.config["morphogear.startup_delay"]
+            for index, (_, frame) in enumerate(steps):
+                due = t + index * delay
+                self._schedule.append((due, frame, frame[3]))
+        else:
+            for frame, cmd in self._ticks_startup():
+                self._schedule.append((t, frame, cmd))
+
+    def _ticks_startup(self) -> list[tuple[bytes, int]]:
+        cal = self.config.ticks
+        speeds = {c.servo_id: int(self.config["ax_speed"] if c.model.name.startswith("AX")
+                                  else self.config["mx_speed"]) for c in cal.joints.values()}
+        return [(ticks.encode_watchdog(self.config["ticks.watchdog_hold"],
+                                       self.config["ticks.watchdog_torque_off"],
+                                       self._next_seq()), ticks.WATCHDOG),
+                (ticks.encode_speeds(speeds, self._next_seq()), ticks.SPEEDS),
+                (ticks.encode_torque(True, self._next_seq()), ticks.TORQUE)]
+
+    def _next_seq(self) -> int:
+        seq = self._seq
+        self._seq = (self._seq + 1) & 0xFF
+        return seq
+
+    def _goal_frames(self) -> list[tuple[bytes, int, dict[str, float]]]:
+        changed = {n: a for n, a in self._goals.items() if self._sent_goals.get(n) != a}
+        self._dirty = False
+        if not changed:
+            return []
+        frames = []
+        if self.profile == "ticks":
+            goal = ticks.encode_goal(self.config.ticks.goal_ticks(changed), self._next_seq())
+            frames.append((goal, ticks.GOAL, changed))
+        else:
+            mg = self.config.morphogear
+            for joints, encode, cmd in ((mg.mx_joints, mg.mx_values, morphogear.SET_MX),
+                                        (mg.ax_joints, mg.ax_values, morphogear.SET_AX)):
+                if any(n in changed for n in joints) and all(n in self._goals for n in joints):
+                    part = {n: self._goals[n] for n in joints}
+                    frame = (morphogear.encode_mx if cmd == morphogear.SET_MX
+                             else morphogear.encode_ax)(encode(part, self.limits))
+                    frames.append((frame, cmd, part))
+        for _, _, part in frames:
+            self._sent_goals.update(part)
+        return frames
+
+    def _keepalive(self, t: float) -> list[bytes]:
+        if self.profile == "ticks":
+            if t - self._last_send_t >= self.config["ticks.heartbeat_period"]:
+                frame = ticks.encode_heartbeat(self._next_seq())
+                self._record(frame, ticks.HEARTBEAT, t)
+                return [frame]
+            return []
+        period = self.config["morphogear.torque_poll_period"]
+        if period > 0 and t - self._last_poll_t >= period:
+            self._last_poll_t = t
+            frame = morphogear.encode_frame(morphogear.READ_TORQUES)
+            self._record(frame, morphogear.READ_TORQUES, t)
+            return [frame]
+        return []
+
+    def _record(self, frame: bytes, cmd: int, t: float, goals: dict[str, float] | None = None):
+        self.stats.frames_sent += 1
+        self._last_send_t = t
+        sent = _Sent(t, cmd, goals)
+        if self.profile == "ticks":
+            self._outstanding[frame[3]] = sent
+            self._outstanding.move_to_end(frame[3])
+        else:
+            self._fifo.append(sent)
+        if self._unanswered_since is None:
+            self._unanswered_since = t
+
+    def _expire(self, t: float) -> None:
+        timeout = self.config["reply_timeout"]
+        pending = self._fifo if self.profile == "morphogear" else None
+        if pending is not None:
+            while pending and t - pending[0].t > timeout:
+                pending.popleft()
+                self.stats.replies_missing += 1
+        else:
+            for seq in [s for s, sent in self._outstanding.items() if t - sent.t > timeout]:
+                del self._outstanding[seq]
+                self.stats.replies_missing += 1
+
+    def _acknowledged(self, sent: _Sent, t: float) -> None:
+        self.stats.frames_acknowledged += 1
+        self.stats.last_round_trip = t - sent.t
+        self._unanswered_since = None if self._nothing_pending() else self._oldest_pending()
+
+    def _nothing_pending(self) -> bool:
+        return not (self._fifo or self._outstanding)
+
+    def _oldest_pending(self) -> float:
+        items = list(self._fifo) if self.profile == "morphogear" else list(self._outstanding.values())
+        return min(s.t for s in items)
+
+    def _on_morphogear_reply(self, frame: Frame, t: float) -> None:
+        fifo = self._fifo
+        if not fifo:
+            return
+        # The host of today does not check CMD; we pair with the oldest frame of that
+        # command (frames before it count as missing), else with the oldest frame.
+        match = next((i for i, s in enumerate(fifo) if s.cmd == frame.cmd), 0)
+        for _ in range(match):
+            fifo.popleft()
+            self.stats.replies_missing += 1
+        sent = fifo.popleft()
+        self._acknowledged(sent, t)
+        if sent.goals:
+            self.joint_positions.update(sent.goals)
+            self.joint_state_version += 1
+        if frame.cmd == morphogear.READ_TORQUES and len(frame.data) == 32:
+            for name, load in morphogear.upper_arm_loads(frame, self.config.morphogear).items():
+                self.joint_efforts[name] = float(load)
+            self.joint_state_version += 1
+
+    def _on_status(self, frame: Frame, t: float) -> None:
+        status = ticks.parse_status(frame)
+        sent = self._outstanding.pop(status.ack_seq, None)
+        if sent is None:
+            return  # a late answer to a frame already counted missing
+        # Replies come in order: frames sent before this one and still unanswered are lost.
+        for seq in [s for s, other in self._outstanding.items() if other.t < sent.t]:
+            del self._outstanding[seq]
+            self.stats.replies_missing += 1
+        self._acknowledged(sent, t)
+        if status.flags & ticks.FLAG_WATCHDOG_TORQUE_OFF and self.started:
+            # The firmware's watchdog turned torque off while we were silent: start again.
+            self.stats.watchdog_trips += 1
+            self._begin_startup(t)
+        if status.flags & ticks.FLAG_REJECTED:
+            self.stats.firmware_rejected += 1
+        self.firmware_flags = status.flags
+        self.stats.firmware_rx_errors = status.rx_errors
+        self.stats.servo_errors = {i + 1: e for i, e in enumerate(status.errors) if e}
+        by_id = self.config.ticks.by_id
+        for index, tick in enumerate(status.present):
+            calibration = by_id[index + 1]
+            self.joint_positions[calibration.joint] = calibration.to_angle(tick)
+        self.joint_state_version += 1
