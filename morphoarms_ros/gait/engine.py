@@ -1,0 +1,240 @@
+"""The gait state machine (pure): commands in, joint goals out, driven by the time given.
+
+``GaitEngine.command(word, t)`` accepts or rejects a command word at time ``t``;
+``sample(t)`` gives the 16 joint goals; ``status(t)`` the mode, busy flag, progress and
+counters; ``pop_events()`` the primitives started, finished or cancelled since the last
+call. Time must not go backwards; gait_node feeds ROS time, the replay simulated time,
+and both get exactly the same trajectories.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Mapping
+
+from firmware_bridge.joints import JOINT_NAMES, LimitError, stance_pose
+from morphoarms_ros.gait import primitives
+from morphoarms_ros.gait.config import GaitConfig
+from morphoarms_ros.gait.trajectory import PlanError, Trajectory
+from morphoarms_ros.vocabulary import (ARM_COMMANDS, COMMANDS, GRIPPER_COMMANDS, ROTATE_COMMANDS,
+                                       STEP_COMMANDS, Mode)
+
+#: Commands each resting mode accepts (TRANSITION accepts none: it is always busy).
+VALID_COMMANDS: Mapping[Mode, frozenset[str]] = {
+    Mode.LOCOMOTION: frozenset(STEP_COMMANDS + ROTATE_COMMANDS + ("cancel_rotation", "switch_mode")),
+    Mode.MANIPULATION: frozenset(ARM_COMMANDS + GRIPPER_COMMANDS + ("switch_mode",)),
+    Mode.TRANSITION: frozenset(),
+}
+
+REASON_BUSY = "busy"
+REASON_NO_ROTATION = "no rotation in progress"
+
+
+@dataclass(frozen=True)
+class CommandResult:
+    accepted: bool
+    reason: str = ""
+    primitive: str = ""
+    t_start: float = 0.0
+    t_end: float = 0.0
+
+
+@dataclass(frozen=True)
+class PrimitiveEvent:
+    """``kind`` is ``started`` (t_end planned), ``finished`` or ``cancelled`` (t_end actual)."""
+
+    kind: str
+    primitive: str
+    t_start: float
+    t_end: float
+
+
+@dataclass(frozen=True)
+class EngineStatus:
+    t: float
+    mode: Mode
+    busy: bool
+    active_primitive: str
+    progress: float
+    last_command: str
+    last_accepted: bool
+    last_reason: str
+    commands_accepted: int
+    commands_rejected: int
+
+
+@dataclass
+class _Active:
+    trajectory: Trajectory
+    t_start: float
+    final_mode: Mode
+
+    @property
+    def t_end(self) -> float:
+        return self.t_start + self.trajectory.duration
+
+
+def start_pose(config: GaitConfig, mode: Mode) -> dict[str, float]:
+    """The resting pose of a mode: stance, or the manipulation pose (gripper closed)."""
+    stance = stance_pose(config["gripper.closed"])
+    if mode == Mode.MANIPULATION:
+        return primitives.manipulation_pose(config, stance)
+    return stance
+
+
+def validate_config(config: GaitConfig) -> None:
+    """Raise ValueError unless every resting and lifted pose lies within the joint limits."""
+    try:
+        for mode in (Mode.LOCOMOTION, Mode.MANIPULATION):
+            config.limits.check_all(start_pose(config, mode))
+        for limb in ("front",):
+            config.limits.check(f"{limb}_upper_arm", config["lift.upper_arm"])
+            config.limits.check(f"{limb}_forearm", config["lift.forearm"])
+            config.limits.check(f"{limb}_gripper", config["gripper.open"])
+            config.limits.check(f"{limb}_shoulder", config["step.sweep_angle"])
+            config.limits.check(f"{limb}_shoulder", config["rotation.angle"])
+    except LimitError as exc:
+        raise ValueError(f"gait configuration outside the joint limits: {exc}") from None
+
+
+class GaitEngine:
+    """The robot's behaviour. Nothing is queued: a command arriving while a primitive runs
+    is rejected with reason ``busy`` (except cancel_rotation during a rotation)."""
+
+    def __init__(self, config: GaitConfig | None = None, mode: Mode = Mode.LOCOMOTION,
+                 pose: Mapping[str, float] | None = None):
+        self.config = config or GaitConfig()
+        validate_config(self.config)
+        if mode == Mode.TRANSITION:
+            raise ValueError("the engine starts in locomotion or manipulation mode")
+        self._mode = Mode(mode)
+        self._pose = dict(pose) if pose is not None else start_pose(self.config, self._mode)
+        if set(self._pose) != set(JOINT_NAMES):
+            raise ValueError("a start pose names all 16 joints")
+        self._active: _Active | None = None
+        self._events: list[PrimitiveEvent] = []
+        self._t = float("-inf")
+        self._last = ("", False, "")
+        self._accepted = 0
+        self._rejected = 0
+
+    # -- time ---------------------------------------------------------------------
+    def _advance(self, t: float) -> None:
+        if t > self._t:
+            self._t = t
+        active = self._active
+        if active is not None and self._t >= active.t_end:
+            self._pose = active.trajectory.sample(active.trajectory.duration)
+            self._mode = active.final_mode
+            self._active = None
+            self._events.append(PrimitiveEvent("finished", active.trajectory.name,
+                                               active.t_start, active.t_end))
+
+    # -- queries ------------------------------------------------------------------
+    @property
+    def mode(self) -> Mode:
+        return Mode.TRANSITION if self._active and self._active.final_mode != self._mode else self._mode
+
+    def busy(self, t: float) -> bool:
+        self._advance(t)
+        return self._active is not None
+
+    def active_trajectory(self) -> tuple[Trajectory, float] | None:
+        """(trajectory, t_start) of the running primitive, if any."""
+        return (self._active.trajectory, self._active.t_start) if self._active else None
+
+    def sample(self, t: float) -> dict[str, float]:
+        """All 16 joint goals at time ``t`` (the resting pose when idle)."""
+        self._advance(t)
+        if self._active is None:
+            return dict(self._pose)
+        return self._active.trajectory.sample(t - self._active.t_start)
+
+    def status(self, t: float) -> EngineStatus:
+        self._advance(t)
+        active = self._active
+        progress = 0.0
+        if active is not None:
+            span = active.trajectory.duration
+            progress = min(1.0, max(0.0, (t - active.t_start) / span)) if span > 0 else 1.0
+        command, accepted, reason = self._last
+        return EngineStatus(t, self.mode, active is not None,
+                            active.trajectory.name if active else "", progress,
+                            command, accepted, reason, self._accepted, self._rejected)
+
+    def pop_events(self) -> list[PrimitiveEvent]:
+        events, self._events = self._events, []
+        return events
+
+    # -- commands -----------------------------------------------------------------
+    def _reject(self, word: str, reason: str) -> CommandResult:
+        self._last = (word, False, reason)
+        self._rejected += 1
+        return CommandResult(False, reason, word)
+
+    def command(self, word: str, t: float) -> CommandResult:
+        """Run ``word`` from time ``t`` if it is valid now; otherwise say why not."""
+        if not isinstance(word, str) or word not in COMMANDS:
+            return self._reject(str(word), f"unknown command {word!r}")
+        if t < self._t:
+            return self._reject(word, f"time went backwards ({t:.3f} s < {self._t:.3f} s)")
+        self._advance(t)
+        active = self._active
+        if active is not None:
+            if word == "cancel_rotation" and active.trajectory.name in ROTATE_COMMANDS:
+                return self._cancel_rotation(active, t)
+            return self._reject(word, REASON_BUSY)
+        if word not in VALID_COMMANDS[self._mode]:
+            return self._reject(word, f"{word} is not valid in {self._mode.label} mode")
+        if word == "cancel_rotation":
+            return self._reject(word, REASON_NO_ROTATION)
+        try:
+            trajectory, final_mode = self.plan(word, self._mode, self._pose)
+        except PlanError as exc:
+            return self._reject(word, str(exc))
+        return self._start(word, trajectory, final_mode, t)
+
+    def set_mode(self, mode: Mode, t: float) -> CommandResult:
+        """Request a mode: runs switch_mode if it differs (the SetMode service)."""
+        self._advance(t)
+        if self._active is None and Mode(mode) == self._mode:
+            return CommandResult(True, f"already in {self._mode.label} mode")
+        return self.command("switch_mode", t)
+
+    def plan(self, word: str, mode: Mode, pose: Mapping[str, float]) -> tuple[Trajectory, Mode]:
+        """The trajectory ``word`` would run from ``pose`` in ``mode`` and the mode after
+        it; raises PlanError. Does not change the engine."""
+        config = self.config
+        if word in STEP_COMMANDS:
+            return primitives.plan_step(config, word, pose), mode
+        if word in ROTATE_COMMANDS:
+            return primitives.plan_rotation(config, word, pose), mode
+        if word in ARM_COMMANDS:
+            return primitives.plan_arm(config, word, pose), mode
+        if word in GRIPPER_COMMANDS:
+            return primitives.plan_gripper(config, word, pose), mode
+        if word == "switch_mode":
+            if mode == Mode.LOCOMOTION:
+                return primitives.plan_to_manipulation(config, pose), Mode.MANIPULATION
+            return primitives.plan_to_locomotion(config, pose), Mode.LOCOMOTION
+        if word == "cancel_rotation":
+            return primitives.plan_to_stance(config, word, pose), mode
+        raise PlanError(f"no primitive for {word!r}")
+
+    def _start(self, word: str, trajectory: Trajectory, final_mode: Mode, t: float) -> CommandResult:
+        self._last = (word, True, "")
+        self._accepted += 1
+        self._active = _Active(trajectory, t, final_mode)
+        self._events.append(PrimitiveEvent("started", word, t, t + trajectory.duration))
+        self._advance(t)  # a primitive with nothing to do ends at once
+        return CommandResult(True, "", word, t, t + trajectory.duration)
+
+    def _cancel_rotation(self, active: _Active, t: float) -> CommandResult:
+        pose = active.trajectory.sample(t - active.t_start)
+        try:
+            trajectory = primitives.plan_to_stance(self.config, "cancel_rotation", pose)
+        except PlanError as exc:  # cannot happen from a pose the rotation produced
+            return self._reject("cancel_rotation", str(exc))
+        self._events.append(PrimitiveEvent("cancelled", active.trajectory.name, active.t_start, t))
+        self._active = None
+        self._pose = pose
+        return self._start("cancel_rotation", trajectory, active.final_mode, t)

@@ -1,0 +1,229 @@
+"""The motion primitives: each plans a joint trajectory of all 16 joints from a pose.
+
+Sequences follow the MorphoArms paper (robot.md): a step repositions the two limbs
+across the walking direction, sweeps them with the body lifted by xi, and returns every
+limb to stance; a rotation turns all shoulders with the feet down, then brings the limbs
+back one by one; the mode switch turns the side limbs forward and raises the front limb.
+"""
+from __future__ import annotations
+
+import math
+from typing import Callable, Mapping
+
+from firmware_bridge.joints import LIMBS, STANCE, joint_name
+from morphoarms_ros.gait.config import GaitConfig
+from morphoarms_ros.gait.trajectory import Path, PlanError, Trajectory, Vector, timed, to_vector
+from morphoarms_ros.kinematics import (LIMB_DIRECTIONS, IKError, LimbAngles, forward_kinematics,
+                                       inverse_kinematics, lift_compensation, limb_angles,
+                                       straight_line_compensation, theta_tilde)
+
+#: Leading limb of each step direction (the walking directions are along the limbs).
+STEP_LEADING_LIMB = {"step_forward": "front", "step_backward": "back",
+                     "step_left": "left", "step_right": "right"}
+OPPOSITE_LIMB = {"front": "back", "back": "front", "left": "right", "right": "left"}
+#: The limb that becomes the manipulator.
+MANIPULATOR_LIMB = "front"
+ARM_DIRECTIONS = {"arm_forward": (1, 0, 0), "arm_backward": (-1, 0, 0), "arm_left": (0, 1, 0),
+                  "arm_right": (0, -1, 0), "arm_up": (0, 0, 1), "arm_down": (0, 0, -1)}
+
+THETA1_INIT = -STANCE["upper_arm"]  # positive stance angle of the upper arm (30 deg)
+_STILL = 1e-9
+
+
+def toward(limb: str, leading: str) -> float:
+    """+1 or -1: the sign of a shoulder turn that swings ``limb`` towards ``leading``."""
+    return 1.0 if math.sin(LIMB_DIRECTIONS[leading] - LIMB_DIRECTIONS[limb]) > 0 else -1.0
+
+
+def _j(limb: str, kind: str) -> str:
+    return joint_name(limb, kind)
+
+
+class _Builder:
+    """Accumulates paths from a start pose; each move starts where the last one ended."""
+
+    def __init__(self, config: GaitConfig, start: Mapping[str, float]):
+        self.config = config
+        self.pose = dict(start)
+        self.start = to_vector(start)
+        self.paths: list[Path] = []
+
+    def move(self, changes: Mapping[str, float], label: str) -> None:
+        new = dict(self.pose)
+        new.update(changes)
+        before, after = to_vector(self.pose), to_vector(new)
+        if max(abs(a - b) for a, b in zip(before, after)) > _STILL:
+            self.paths.append(Path(before, after, label=label))
+        self.pose = new
+
+    def curve(self, end_changes: Mapping[str, float], fn: Callable[[float], Mapping[str, float]],
+              label: str) -> None:
+        """A curved path: ``fn(s)`` gives the changing joints, the rest hold."""
+        base = dict(self.pose)
+        before = to_vector(base)
+
+        def at(s: float) -> Vector:
+            point = dict(base)
+            point.update(fn(s))
+            return to_vector(point)
+
+        self.pose.update(end_changes)
+        self.paths.append(Path(before, to_vector(self.pose), curve=at, label=label))
+
+    def lifted(self, limb: str, shoulder: float | None = None) -> dict[str, float]:
+        changes = {_j(limb, "upper_arm"): self.config["lift.upper_arm"],
+                   _j(limb, "forearm"): self.config["lift.forearm"]}
+        if shoulder is not None:
+            changes[_j(limb, "shoulder")] = shoulder
+        return changes
+
+    def at_stance(self, limb: str) -> bool:
+        return all(abs(self.pose[_j(limb, k)] - STANCE[k]) <= _STILL for k in STANCE)
+
+    def reposition(self, limb: str, shoulder: float) -> None:
+        """Lift ``limb``, turn its shoulder to ``shoulder``, put it down in stance."""
+        if self.at_stance(limb) and abs(self.pose[_j(limb, "shoulder")] - shoulder) <= _STILL:
+            return
+        self.move(self.lifted(limb), f"lift {limb}")
+        self.move({_j(limb, "shoulder"): shoulder}, f"turn {limb}")
+        self.move({_j(limb, "upper_arm"): STANCE["upper_arm"],
+                   _j(limb, "forearm"): STANCE["forearm"]}, f"put down {limb}")
+
+    def all_to_stance(self, order: tuple[str, ...] = LIMBS) -> None:
+        """Every limb back to stance one at a time; a limb already off the ground first."""
+        off_ground = [l for l in order if self.pose[_j(l, "upper_arm")] > STANCE["upper_arm"] + 1e-6]
+        for limb in off_ground + [l for l in order if l not in off_ground]:
+            self.reposition(limb, 0.0)
+
+    def trajectory(self, name: str, duration: float, min_duration: float = 0.0) -> Trajectory:
+        return timed(name, self.start, self.paths, duration, self.config["max_joint_speed"],
+                     self.config.limits, min_duration)
+
+
+def compensation(config: GaitConfig, shoulder: float) -> float:
+    """xi for a supporting shoulder at ``shoulder`` during the sweep (config's formula)."""
+    geometry = config.geometry
+    extreme = config["step.sweep_angle"]
+    formula = config["step.xi_formula"]
+    if formula == "straight":
+        return straight_line_compensation(shoulder, extreme, THETA1_INIT, geometry.upper_arm,
+                                          geometry.shoulder_link)
+    link = geometry.shoulder_link if formula == "corrected" else 0.0
+    return lift_compensation(theta_tilde(shoulder, extreme), THETA1_INIT, geometry.upper_arm, link)
+
+
+def plan_step(config: GaitConfig, word: str, start: Mapping[str, float]) -> Trajectory:
+    leading = STEP_LEADING_LIMB[word]
+    trailing = OPPOSITE_LIMB[leading]
+    side = [l for l in LIMBS if l not in (leading, trailing)]
+    extreme = config["step.sweep_angle"]
+    b = _Builder(config, start)
+    b.all_to_stance()  # a no-op from the stance every locomotion primitive ends in
+    for limb in side:
+        b.reposition(limb, toward(limb, leading) * extreme)
+    raise_by = config["step.lead_lift"]
+    lift_ends = {}
+    for limb in (leading, trailing):
+        lift_ends[_j(limb, "upper_arm")] = STANCE["upper_arm"] + raise_by
+        lift_ends[_j(limb, "forearm")] = STANCE["forearm"] - raise_by
+    b.move(lift_ends, f"raise {leading} and {trailing}")
+    signs = {limb: toward(limb, leading) for limb in side}
+    try:
+        for s in (0.0, 0.5, 1.0):
+            compensation(config, extreme * (1 - 2 * s))
+    except ValueError as exc:
+        raise PlanError(f"sweep impossible with this geometry: {exc}") from None
+
+    def sweep(s: float) -> dict[str, float]:
+        shoulder = extreme * (1.0 - 2.0 * s)
+        xi = compensation(config, shoulder)
+        changes = {}
+        for limb in side:
+            changes[_j(limb, "shoulder")] = signs[limb] * shoulder
+            changes[_j(limb, "upper_arm")] = STANCE["upper_arm"] - xi
+            changes[_j(limb, "forearm")] = STANCE["forearm"] + xi
+        return changes
+
+    b.curve(sweep(1.0), sweep, "sweep")
+    b.move({_j(limb, k): STANCE[k] for limb in (leading, trailing) for k in ("upper_arm", "forearm")},
+           f"lower {leading} and {trailing}")
+    for limb in side:
+        b.reposition(limb, 0.0)
+    return b.trajectory(word, config.duration("step"))
+
+
+def plan_rotation(config: GaitConfig, word: str, start: Mapping[str, float]) -> Trajectory:
+    """rotate_left turns the body counter-clockwise: the shoulders turn clockwise with the
+    feet on the ground, then each limb steps back to stance."""
+    angle = config["rotation.angle"] * (-1.0 if word == "rotate_left" else 1.0)
+    b = _Builder(config, start)
+    b.all_to_stance()
+    b.move({_j(limb, "shoulder"): angle for limb in LIMBS}, "turn all shoulders")
+    b.all_to_stance()
+    return b.trajectory(word, config.duration("rotation"))
+
+
+def plan_to_stance(config: GaitConfig, word: str, start: Mapping[str, float]) -> Trajectory:
+    """From any pose (a rotation stopped half-way) safely back to stance."""
+    b = _Builder(config, start)
+    b.all_to_stance()
+    return b.trajectory(word, config.duration("cancel_rotation"))
+
+
+def manipulation_pose(config: GaitConfig, start: Mapping[str, float]) -> dict[str, float]:
+    """The pose of manipulation mode: side limbs turned forward, front limb raised."""
+    pose = dict(start)
+    for limb in LIMBS:
+        for kind in STANCE:
+            pose[_j(limb, kind)] = STANCE[kind]
+    for limb in ("left", "right"):
+        pose[_j(limb, "shoulder")] = toward(limb, MANIPULATOR_LIMB) * config["manipulation.side_angle"]
+    pose[_j(MANIPULATOR_LIMB, "upper_arm")] = config["manipulation.upper_arm"]
+    pose[_j(MANIPULATOR_LIMB, "forearm")] = config["manipulation.forearm"]
+    return pose
+
+
+def plan_to_manipulation(config: GaitConfig, start: Mapping[str, float]) -> Trajectory:
+    target = manipulation_pose(config, start)
+    b = _Builder(config, start)
+    b.all_to_stance()
+    for limb in ("right", "left"):
+        b.reposition(limb, target[_j(limb, "shoulder")])
+    b.move(b.lifted(MANIPULATOR_LIMB), f"lift {MANIPULATOR_LIMB}")
+    b.move({_j(MANIPULATOR_LIMB, k): target[_j(MANIPULATOR_LIMB, k)] for k in STANCE},
+           f"raise {MANIPULATOR_LIMB}")
+    return b.trajectory("switch_mode", config.duration("switch_mode"))
+
+
+def plan_to_locomotion(config: GaitConfig, start: Mapping[str, float]) -> Trajectory:
+    b = _Builder(config, start)
+    b.all_to_stance(order=(MANIPULATOR_LIMB, "left", "right", "back"))
+    return b.trajectory("switch_mode", config.duration("switch_mode"))
+
+
+def plan_arm(config: GaitConfig, word: str, start: Mapping[str, float]) -> Trajectory:
+    """Move the manipulator's gripper by arm.increment along a body axis through IK."""
+    geometry = config.geometry
+    current = limb_angles(start, MANIPULATOR_LIMB)
+    tip = forward_kinematics(MANIPULATOR_LIMB, current, geometry)
+    step = config["arm.increment"]
+    target = tuple(c + step * d for c, d in zip(tip, ARM_DIRECTIONS[word]))
+    try:
+        goal = inverse_kinematics(MANIPULATOR_LIMB, target, geometry, config.limits, near=current)
+    except IKError as exc:
+        raise PlanError(str(exc)) from None
+    b = _Builder(config, start)
+    b.move({_j(MANIPULATOR_LIMB, k): v for k, v in zip(("shoulder", "upper_arm", "forearm"), goal)},
+           word)
+    return b.trajectory(word, config.duration("arm"))
+
+
+def plan_gripper(config: GaitConfig, word: str, start: Mapping[str, float]) -> Trajectory:
+    angle = config["gripper.open"] if word == "gripper_open" else config["gripper.closed"]
+    b = _Builder(config, start)
+    b.move({_j(MANIPULATOR_LIMB, "gripper"): angle}, word)
+    return b.trajectory(word, config.duration("gripper"))
+
+
+def gripper_tip(config: GaitConfig, pose: Mapping[str, float]) -> LimbAngles:
+    return forward_kinematics(MANIPULATOR_LIMB, limb_angles(pose, MANIPULATOR_LIMB), config.geometry)

@@ -1,0 +1,149 @@
+"""Joint trajectories: a sequence of segments, each a path through joint space followed
+with a smooth time law (cubic smoothstep: zero velocity at both ends of a segment)."""
+from __future__ import annotations
+
+import bisect
+import math
+from dataclasses import dataclass
+from typing import Callable, Iterator, Mapping, Sequence
+
+from firmware_bridge.joints import JOINT_NAMES, JointLimits, LimitError
+
+Vector = tuple[float, ...]
+
+#: Peak of d/du (3u^2 - 2u^3): a segment's fastest joint runs 1.5 x its mean speed.
+SMOOTHSTEP_PEAK = 1.5
+#: Samples per curved segment for its limit check and its path-speed estimate.
+CURVE_SAMPLES = 64
+#: Margin on the path speed of curved segments estimated from samples.
+CURVE_SPEED_MARGIN = 1.02
+
+_INDEX = {name: i for i, name in enumerate(JOINT_NAMES)}
+
+
+def to_vector(pose: Mapping[str, float]) -> Vector:
+    return tuple(float(pose[name]) for name in JOINT_NAMES)
+
+
+def to_pose(vector: Sequence[float]) -> dict[str, float]:
+    return dict(zip(JOINT_NAMES, vector))
+
+
+def smoothstep(u: float) -> float:
+    u = 0.0 if u <= 0.0 else 1.0 if u >= 1.0 else u
+    return u * u * (3.0 - 2.0 * u)
+
+
+@dataclass(frozen=True)
+class Path:
+    """A path q(s), s in [0, 1]: a straight line from ``start`` to ``end``, or a curve
+    given by ``curve(s)`` (full 16-joint vector)."""
+
+    start: Vector
+    end: Vector
+    curve: Callable[[float], Vector] | None = None
+    label: str = ""
+
+    def at(self, s: float) -> Vector:
+        if self.curve is not None:
+            return self.curve(s)
+        return tuple(a + (b - a) * s for a, b in zip(self.start, self.end))
+
+    def path_speed(self) -> float:
+        """max |dq/ds| over joints and s (exact for a line, sampled for a curve)."""
+        if self.curve is None:
+            return max(abs(b - a) for a, b in zip(self.start, self.end))
+        points = [self.curve(i / CURVE_SAMPLES) for i in range(CURVE_SAMPLES + 1)]
+        peak = 0.0
+        for p, q in zip(points, points[1:]):
+            peak = max(peak, max(abs(b - a) for a, b in zip(p, q)) * CURVE_SAMPLES)
+        return peak * CURVE_SPEED_MARGIN
+
+    def check(self, limits: JointLimits) -> None:
+        """Raise LimitError if any point of the path leaves the limits (a line is inside
+        if its ends are; a curve is checked at its samples)."""
+        points = ([self.start, self.end] if self.curve is None else
+                  [self.curve(i / CURVE_SAMPLES) for i in range(CURVE_SAMPLES + 1)])
+        for point in points:
+            for name, value in zip(JOINT_NAMES, point):
+                limits.check(name, value)
+
+    def is_still(self) -> bool:
+        return self.curve is None and self.path_speed() < 1e-12
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """Timed segments of one primitive; ``sample(t)`` with t in seconds from its start."""
+
+    name: str
+    paths: tuple[Path, ...]
+    durations: tuple[float, ...]
+    start: Vector
+
+    def __post_init__(self):
+        ends, total = [], 0.0
+        for d in self.durations:
+            total += d
+            ends.append(total)
+        object.__setattr__(self, "_ends", tuple(ends))
+
+    @property
+    def duration(self) -> float:
+        return self._ends[-1] if self._ends else 0.0
+
+    @property
+    def end(self) -> Vector:
+        return self.paths[-1].end if self.paths else self.start
+
+    def sample_vector(self, t: float) -> Vector:
+        if not self.paths or t <= 0.0:
+            return self.start
+        if t >= self.duration:
+            return self.end
+        i = bisect.bisect_right(self._ends, t)
+        i = min(i, len(self.paths) - 1)
+        t0 = self._ends[i] - self.durations[i]
+        u = (t - t0) / self.durations[i] if self.durations[i] > 0 else 1.0
+        return self.paths[i].at(smoothstep(u))
+
+    def sample(self, t: float) -> dict[str, float]:
+        """All 16 joint goals ``t`` seconds after the start (held at the ends)."""
+        return to_pose(self.sample_vector(t))
+
+    def times(self, rate: float) -> Iterator[float]:
+        """0, 1/rate, ... up to and including the end."""
+        steps = int(math.floor(self.duration * rate + 1e-9))
+        for i in range(steps + 1):
+            yield i / rate
+        if steps / rate < self.duration:
+            yield self.duration
+
+    def segment_labels(self) -> list[tuple[float, float, str]]:
+        """(t_start, t_end, label) of every segment."""
+        return [(end - d, end, p.label) for p, d, end in zip(self.paths, self.durations, self._ends)]
+
+
+class PlanError(ValueError):
+    """A primitive cannot be planned from this pose (a limit, an unreachable target)."""
+
+
+def timed(name: str, start: Vector, paths: Sequence[Path], duration: float,
+          max_speed: float, limits: JointLimits, min_duration: float = 0.0) -> Trajectory:
+    """Share ``duration`` among ``paths`` in proportion to their path speed, so every
+    segment peaks at the same joint speed; stretch the whole if that peak would exceed
+    ``max_speed``. Raises PlanError if any path leaves ``limits``."""
+    moving = [p for p in paths if not p.is_still()]
+    for path in moving:
+        try:
+            path.check(limits)
+        except LimitError as exc:
+            where = f" ({path.label})" if path.label else ""
+            raise PlanError(f"out of limits{where}: {exc}") from None
+    if not moving:
+        return Trajectory(name, (), (), start)
+    weights = [max(p.path_speed(), 1e-9) for p in moving]
+    total_weight = sum(weights)
+    needed = SMOOTHSTEP_PEAK * total_weight / max_speed
+    total = max(duration, needed, min_duration)
+    return Trajectory(name, tuple(moving), tuple(total * w / total_weight for w in weights), start)
