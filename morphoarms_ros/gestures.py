@@ -272,6 +272,11 @@ def _as_vec3(value: Any, what: str) -> Vec3:
 _DEFAULTS = GestureConfig(bindings=Bindings({}))
 
 
+def default_params() -> dict[str, Any]:
+    """gesture_node's parameter defaults (flat, as in gestures.yaml)."""
+    return _DEFAULTS.to_params()
+
+
 # ------------------------------------------------------------------------- recogniser
 
 @dataclass(frozen=True)
@@ -386,15 +391,23 @@ class GestureRecognizer:
         if neutral is not None:
             value = _as_vec3(neutral, f"{hand} neutral")
         else:
-            if (state.position is None or state.last_valid_t is None
-                    or abs(t - state.last_valid_t) > self.config.lost_timeout):
-                raise ValueError(f"{hand} hand has no recent valid sample to calibrate from")
-            value = state.position
+            value = self._recent_position(hand, t)
         state.neutral = value
         state.calibration.clear()
         state.armed = False
         state.clear_hold()
         return value
+
+    def calibrate_hands(self, hands: Iterable[str], t: float,
+                        neutral: Sequence[float] | None = None) -> dict[str, Vec3]:
+        """:meth:`calibrate` several hands, all or none: nothing changes if one fails."""
+        hands = [check_hand(h) for h in hands]
+        if neutral is None:
+            for hand in hands:
+                self._recent_position(hand, t)
+        else:
+            _as_vec3(neutral, "neutral")
+        return {hand: self.calibrate(hand, t, neutral) for hand in hands}
 
     # -- input ----------------------------------------------------------------------
     def update(self, hand: str, t: float, position: Sequence[float] | None,
@@ -486,6 +499,13 @@ class GestureRecognizer:
         return self._hands[check_hand(hand)].counters
 
     # -- internals ------------------------------------------------------------------
+    def _recent_position(self, hand: str, t: float) -> Vec3:
+        state = self._hands[hand]
+        if (state.position is None or state.last_valid_t is None
+                or abs(t - state.last_valid_t) > self.config.lost_timeout):
+            raise ValueError(f"{hand} hand has no recent valid sample to calibrate from")
+        return state.position
+
     def _calibrating(self, state: _Hand, t: float, point: Vec3) -> None:
         window = state.calibration
         if window:

@@ -1,0 +1,164 @@
+"""gesture_node: hand poses + gait mode -> /gesture_commands, per-hand state, calibration.
+
+All recognition lives in :class:`morphoarms_ros.gestures.GestureRecognizer`; this node
+converts messages, keeps the gait mode from /gait_status, and applies parameter changes.
+Samples are fed with their header stamps, so the result depends on the poses only (as in
+the session replay). The lost-hand timer and calibration need "now" on that same time
+base: the node clock shifted by (stamp - arrival time) of the latest pose, so stamps from
+another clock (a replayed bag without use_sim_time) do not make the hands look lost.
+"""
+from __future__ import annotations
+
+import sys
+
+from geometry_msgs.msg import PoseStamped, Vector3
+from morphoarms_msgs.msg import GaitStatus, GestureCommand, HandState
+from morphoarms_msgs.srv import CalibrateNeutral
+from rclpy.node import Node
+from rclpy.qos import qos_profile_sensor_data
+from rclpy.time import Time
+
+from morphoarms_ros import topics
+from morphoarms_ros.gestures import (GESTURE_PARAMETERS, HANDS, GestureConfig,
+                                     GestureRecognizer, default_params)
+from morphoarms_ros.node_runtime import run_node
+from morphoarms_ros.ros_params import ParamSpec, declare_parameters, on_parameters_changed
+from morphoarms_ros.vocabulary import Hand, Mode
+
+_DEFAULTS = default_params()
+PARAMETERS = tuple(ParamSpec(info.name, _DEFAULTS[info.name], info.description, info.range)
+                   for info in GESTURE_PARAMETERS) + (ParamSpec("state_period", 0.05, "Period of /hand/*/state and of the lost-hand check (s).",
+               (0.005, 5.0), read_only=True),)
+
+
+class GestureNode(Node):
+    def __init__(self, **kwargs) -> None:
+        super().__init__("gesture_node", **kwargs)
+        self._params = declare_parameters(self, PARAMETERS)
+        self._recognizer = GestureRecognizer(GestureConfig.from_params(self._params))
+        self._mode = Mode.LOCOMOTION
+        self._mode_known = False
+        self.rejected_poses = 0
+        self._stamp_offset = 0.0
+        self._commands = self.create_publisher(GestureCommand, topics.GESTURE_COMMANDS, 10)
+        self._states = {hand: self.create_publisher(HandState, topics.HAND_STATE[hand], 10)
+                        for hand in HANDS}
+        for hand in HANDS:
+            self.create_subscription(PoseStamped, topics.HAND_POSE[hand],
+                                     lambda msg, hand=hand: self._on_pose(hand, msg),
+                                     qos_profile_sensor_data)
+        self.create_subscription(GaitStatus, topics.GAIT_STATUS, self._on_gait_status, 10)
+        self.create_service(CalibrateNeutral, topics.CALIBRATE_NEUTRAL, self._on_calibrate)
+        on_parameters_changed(self, self._apply)
+        self.create_timer(self._params["state_period"], self._tick)
+        config = self._recognizer.config
+        self.get_logger().info(
+            f"gestures: threshold {config.threshold:.3f} m, hold {config.hold_time:.2f} s, "
+            f"mirror {'on' if config.mirror else 'off'}; mode {self._mode.label} until "
+            f"{topics.GAIT_STATUS} says otherwise")
+
+    # -- inputs ---------------------------------------------------------------------
+    def _now(self) -> float:
+        """Now on the time base of the pose stamps (see the module docstring)."""
+        return self.get_clock().now().nanoseconds * 1e-9 + self._stamp_offset
+
+    def _on_pose(self, hand: str, msg: PoseStamped) -> None:
+        arrival = self.get_clock().now().nanoseconds * 1e-9
+        t = Time.from_msg(msg.header.stamp).nanoseconds * 1e-9
+        if t == 0.0:  # an unstamped message: take its arrival time
+            t = arrival
+        self._stamp_offset = t - arrival
+        p = msg.pose.position
+        before = self._recognizer.counters(hand).valid_samples
+        for gesture in self._recognizer.update(hand, t, (p.x, p.y, p.z), self._mode):
+            out = GestureCommand(hand=int(Hand.parse(gesture.hand)), command=gesture.command,
+                                 mode=int(gesture.mode),
+                                 displacement=Vector3(x=gesture.displacement[0],
+                                                      y=gesture.displacement[1],
+                                                      z=gesture.displacement[2]))
+            out.header.stamp = msg.header.stamp
+            out.header.frame_id = msg.header.frame_id
+            self._commands.publish(out)
+            self.get_logger().info(f"{hand} hand: {gesture.command}"
+                                   f"{' (repeat)' if gesture.repeat else ''} in {gesture.mode.label}")
+        if self._recognizer.counters(hand).valid_samples == before:
+            self.rejected_poses += 1
+            self.get_logger().debug(f"{hand} pose rejected (invalid or out of order)")
+
+    def _on_gait_status(self, msg: GaitStatus) -> None:
+        try:
+            mode = Mode(msg.mode)
+        except ValueError:
+            self.get_logger().warning(f"ignoring {topics.GAIT_STATUS} with unknown mode {msg.mode}")
+            return
+        if mode != self._mode or not self._mode_known:
+            self.get_logger().info(f"gait mode: {mode.label}")
+        self._mode = mode
+        self._mode_known = True
+
+    def _on_calibrate(self, request: CalibrateNeutral.Request, response: CalibrateNeutral.Response):
+        if request.hand == CalibrateNeutral.Request.BOTH:
+            hands = list(HANDS)
+        elif request.hand in (CalibrateNeutral.Request.LEFT, CalibrateNeutral.Request.RIGHT):
+            hands = [Hand(request.hand).label]
+        else:
+            response.success = False
+            response.message = f"unknown hand {request.hand}; expected LEFT, RIGHT or BOTH"
+            return response
+        neutral = ((request.neutral.x, request.neutral.y, request.neutral.z)
+                   if request.use_given else None)
+        done = []
+        try:
+            results = self._recognizer.calibrate_hands(hands, self._now(), neutral).items()
+        except ValueError as exc:
+            response.success = False
+            response.message = str(exc)
+            self.get_logger().warning(f"calibration refused: {exc}")
+            return response
+        for hand, value in results:
+            done.append(f"{hand} ({value[0]:.3f}, {value[1]:.3f}, {value[2]:.3f})")
+        response.success = True
+        response.message = "neutral set: " + ", ".join(done)
+        self.get_logger().info(response.message)
+        return response
+
+    def _apply(self, changes: dict) -> str | None:
+        try:
+            config = GestureConfig.from_params(changes, base=self._recognizer.config)
+        except (ValueError, TypeError, OSError) as exc:
+            return str(exc)
+        self._recognizer.reconfigure(config)
+        self._params.update(changes)
+        self.get_logger().info("gesture parameters changed: " + ", ".join(
+            f"{k}={v}" for k, v in changes.items()))
+        return None
+
+    # -- outputs --------------------------------------------------------------------
+    def _tick(self) -> None:
+        now = self.get_clock().now()
+        t = self._now()
+        for hand in self._recognizer.tick(t):
+            self.get_logger().warning(f"{hand} hand lost: no valid pose for over "
+                                      f"{self._recognizer.config.lost_timeout:.2f} s; disarmed")
+        for hand in HANDS:
+            status = self._recognizer.hand_state(hand, t)
+            msg = HandState(hand=int(Hand.parse(hand)), calibrated=status.calibrated,
+                            armed=status.armed, firing=status.firing, lost=status.lost,
+                            displacement=Vector3(x=status.displacement[0],
+                                                 y=status.displacement[1],
+                                                 z=status.displacement[2]),
+                            candidate=status.candidate)
+            msg.header.stamp = now.to_msg()
+            self._states[hand].publish(msg)
+
+    @property
+    def recognizer(self) -> GestureRecognizer:
+        return self._recognizer
+
+
+def main(args=None) -> int:
+    return run_node(lambda: GestureNode(), args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

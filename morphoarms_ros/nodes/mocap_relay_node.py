@@ -1,0 +1,188 @@
+"""mocap_relay_node: Vicon UDP Object Stream (and JSON lines) -> /hand/{left,right}/pose.
+
+Only sockets and messages live here; parsing, the operator frame and every drop rule are
+in :mod:`morphoarms_ros.mocap`. A receive thread publishes as datagrams arrive (lowest
+latency); a timer warns about silent hands and publishes diagnostics.
+"""
+from __future__ import annotations
+
+import selectors
+import socket
+import sys
+import threading
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseStamped
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy, HistoryPolicy, DurabilityPolicy
+from rclpy.time import Time
+from std_msgs.msg import Header
+
+from morphoarms_ros import topics
+from morphoarms_ros.mocap import RELAY_DEFAULTS, HandPose, MocapRelay, relay_config_from_params
+from morphoarms_ros.node_runtime import run_node
+from morphoarms_ros.ros_params import ParamSpec, declare_parameters, on_parameters_changed
+
+_RECV_BUFFER = 65536
+_DESCRIPTIONS = {
+    "interface": ("Address to bind (127.0.0.1 by default; the Vicon-facing interface on the robot).", None),
+    "port": ("Vicon UDP Object Stream port; 0 picks a free port.", (0, 65535)),
+    "json_port": ("JSON-lines UDP port for other trackers; -1 disables, 0 picks a free port.", (-1, 65535)),
+    "left_object": ("Tracker object name of the left glove.", None),
+    "right_object": ("Tracker object name of the right glove.", None),
+    "allowed_senders": ("Comma-separated sender IPs accepted; empty accepts any.", None),
+    "axis_map": ("Operator axis i <- signed tracker axis axis_map[i], e.g. [y, x, -z].", None),
+    "rotation_rpy_deg": ("Rotation applied after axis_map: roll, pitch, yaw (deg).", None),
+    "max_datagram_bytes": ("Larger datagrams are counted as oversized and dropped.", (16, 65535)),
+    "stamp_source": ("receive: arrival time; frame: first arrival + frame_number / frame_rate.", None),
+    "frame_rate": ("Tracker frame rate (Hz) for stamp_source frame.", (1.0, 10000.0)),
+    "stale_timeout": ("Warn when a hand has had no valid pose for this long (s).", (0.01, 60.0)),
+    "frame_id": ("frame_id of the published poses.", None),
+    "qos_reliability": ("best_effort (sensor data, default) or reliable.", None),
+    "qos_depth": ("History depth of the pose publishers.", (1, 1000)),
+    "diagnostics_period": ("Period of /diagnostics and of the stale-hand check (s).", (0.05, 60.0)),
+}
+#: Parameters that need new sockets or publishers: fixed after start.
+_READ_ONLY = {"interface", "port", "json_port", "qos_reliability", "qos_depth", "frame_id",
+              "diagnostics_period"}
+PARAMETERS = tuple(ParamSpec(name, default, *_DESCRIPTIONS[name], read_only=name in _READ_ONLY)
+                   for name, default in RELAY_DEFAULTS.items())
+
+
+def pose_qos(reliability: str, depth: int) -> QoSProfile:
+    policies = {"best_effort": ReliabilityPolicy.BEST_EFFORT, "reliable": ReliabilityPolicy.RELIABLE}
+    if reliability not in policies:
+        raise ValueError(f"qos_reliability must be best_effort or reliable, not {reliability!r}")
+    return QoSProfile(reliability=policies[reliability], history=HistoryPolicy.KEEP_LAST,
+                      depth=depth, durability=DurabilityPolicy.VOLATILE)
+
+
+class MocapRelayNode(Node):
+    def __init__(self, **kwargs) -> None:
+        super().__init__("mocap_relay_node", **kwargs)
+        self._params = declare_parameters(self, PARAMETERS)
+        self._lock = threading.Lock()
+        self._relay = MocapRelay(relay_config_from_params(self._params))
+        self._frame_id = self._params["frame_id"]
+        qos = pose_qos(self._params["qos_reliability"], self._params["qos_depth"])
+        self._publishers = {hand: self.create_publisher(PoseStamped, topics.HAND_POSE[hand], qos)
+                            for hand in ("left", "right")}
+        self._diagnostics = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
+        self._selector = selectors.DefaultSelector()
+        self._sockets: list[socket.socket] = []
+        try:
+            self.vicon_port = self._bind(self._params["port"], json_format=False)
+            self.json_port = (self._bind(self._params["json_port"], json_format=True)
+                              if self._params["json_port"] >= 0 else None)
+        except OSError:
+            self._close_sockets()
+            raise
+        on_parameters_changed(self, self._apply)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._receive_loop, name="mocap_rx", daemon=True)
+        self._thread.start()
+        self.create_timer(self._params["diagnostics_period"], self._check)
+        json_text = f", JSON lines on {self.json_port}" if self.json_port is not None else ""
+        self.get_logger().info(
+            f"listening for Vicon on {self._params['interface']}:{self.vicon_port}{json_text}; "
+            f"objects {self._params['left_object']} (left), {self._params['right_object']} (right)")
+
+    def _bind(self, port: int, json_format: bool) -> int:
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            sock.bind((self._params["interface"], port))
+        except OSError as exc:
+            sock.close()
+            raise OSError(f"cannot bind {self._params['interface']}:{port}: {exc}") from exc
+        sock.setblocking(False)
+        self._sockets.append(sock)
+        self._selector.register(sock, selectors.EVENT_READ, json_format)
+        return sock.getsockname()[1]
+
+    def _apply(self, changes: dict) -> str | None:
+        params = {**self._params, **changes}
+        try:
+            config = relay_config_from_params(params)
+        except (ValueError, TypeError) as exc:
+            return str(exc)
+        with self._lock:
+            self._relay.reconfigure(config)
+        self._params = params
+        return None
+
+    def _receive_loop(self) -> None:
+        while not self._stop.is_set():
+            for key, _ in self._selector.select(timeout=0.1):
+                sock: socket.socket = key.fileobj  # type: ignore[assignment]
+                while True:
+                    try:
+                        data, (address, _port) = sock.recvfrom(_RECV_BUFFER)
+                    except (BlockingIOError, InterruptedError):
+                        break
+                    except OSError:
+                        if self._stop.is_set():
+                            return
+                        break
+                    now = self.get_clock().now().nanoseconds * 1e-9
+                    with self._lock:
+                        poses = self._relay.handle(data, address, now, json_format=key.data)
+                    for pose in poses:
+                        self._publish(pose)
+
+    def _publish(self, pose: HandPose) -> None:
+        msg = PoseStamped()
+        msg.header.stamp = Time(nanoseconds=int(round(pose.stamp * 1e9))).to_msg()
+        msg.header.frame_id = self._frame_id
+        msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = pose.position
+        o = msg.pose.orientation
+        o.x, o.y, o.z, o.w = pose.orientation
+        self._publishers[pose.hand].publish(msg)
+
+    def counters(self) -> dict[str, int]:
+        with self._lock:
+            return self._relay.counters.as_dict()
+
+    def _check(self) -> None:
+        now = self.get_clock().now()
+        with self._lock:
+            stale = self._relay.stale_hands(now.nanoseconds * 1e-9)
+            counters = self._relay.counters.as_dict()
+            last = {hand: self._relay.last_pose_time(hand) for hand in ("left", "right")}
+        for hand in stale:
+            self.get_logger().warning(
+                f"no valid {hand} hand pose for over {self._relay.config.stale_timeout:.2f} s "
+                f"(object {self._relay.config.objects[hand]!r}: occluded, untracked or not streamed?)")
+        dropped = sum(v for k, v in counters.items() if k not in ("datagrams", "published"))
+        status = DiagnosticStatus(name="mocap_relay_node: hands", hardware_id="mocap")
+        silent = [h for h, t in last.items() if t is None
+                  or now.nanoseconds * 1e-9 - t > self._relay.config.stale_timeout]
+        if silent:
+            status.level = DiagnosticStatus.WARN
+            status.message = f"no recent pose: {', '.join(silent)}"
+        else:
+            status.level = DiagnosticStatus.OK
+            status.message = "both hands tracked"
+        status.values = [KeyValue(key=k, value=str(v)) for k, v in counters.items()]
+        status.values.append(KeyValue(key="dropped_total", value=str(dropped)))
+        self._diagnostics.publish(DiagnosticArray(header=Header(stamp=now.to_msg()), status=[status]))
+
+    def close(self) -> None:
+        """Stop the receive thread and release the ports (idempotent)."""
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout=2)
+        self._close_sockets()
+
+    def _close_sockets(self) -> None:
+        for sock in self._sockets:
+            self._selector.unregister(sock)
+            sock.close()
+        self._sockets.clear()
+
+
+def main(args=None) -> int:
+    return run_node(lambda: MocapRelayNode(), args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
