@@ -63,8 +63,8 @@ def _table() -> list[tuple[str, Any, str, tuple[float, float] | None]]:
          (0.0, 5.0)),
         ("morphogear.torque_poll_period", 1.0, "seconds between 0x04 torque reads (keep-alive "
                                                "and upper-arm efforts); 0 never", (0.0, 60.0)),
-        ("morphogear.speed_order", [], "the 16 joints in 0x03 order; empty: 12 MX slot-major, "
-                                       "then 4 AX", None),
+        ("morphogear.speed_order", list(morphogear.MorphogearCalibration().speed_order),
+         "the 16 joints in the order of the 0x03 speeds frame", None),
     ]
     for limb in LIMBS:
         rows.append((f"morphogear.slots.{limb}", morphogear.DEFAULT_SLOTS[limb],

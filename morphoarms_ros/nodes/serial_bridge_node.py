@@ -1,0 +1,274 @@
+"""serial_bridge_node: /joint_commands -> the STM32 serial link -> /joint_states.
+
+All protocol behaviour (start-up sequence, rate limit, heartbeats, reply accounting) is in
+:class:`firmware_bridge.link.BridgeCore`; the port is a :class:`firmware_bridge.transport.
+Transport`. This file is the wiring: an I/O thread owns the port (the executor never
+blocks on it) and drives the core with ``time.monotonic()``; ROS callbacks hand goals and
+service requests to the core under a lock.
+"""
+from __future__ import annotations
+
+import math
+import sys
+import threading
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_srvs.srv import SetBool, Trigger
+
+from firmware_bridge.joints import DEFAULT_LIMITS, JOINT_KINDS, JOINT_NAMES, LimitError
+from firmware_bridge.link import PARAMETERS, BridgeConfig, BridgeCore
+from firmware_bridge.transport import Backoff, Transport, TransportError
+from morphoarms_msgs.msg import BridgeStatus
+from morphoarms_ros import topics
+from morphoarms_ros.node_runtime import run_node
+from morphoarms_ros.ros_params import ParamSpec, declare_parameters
+
+#: The bridge's own parameters (config/bridge.yaml) and the shared joint limits
+#: (config/robot.yaml). All fixed after start: a new port or profile means a restart.
+PARAMETER_SPECS = tuple(ParamSpec(name, default, description, bounds, read_only=True)
+                        for name, default, description, bounds in PARAMETERS) + tuple(
+    ParamSpec(f"joint_limits.{kind}", list(DEFAULT_LIMITS[kind]),
+              f"[lower, upper] limits of every {kind} joint (rad, inclusive)", read_only=True)
+    for kind in JOINT_KINDS)
+
+_LEVELS = {BridgeStatus.CONNECTED: DiagnosticStatus.OK, BridgeStatus.CONNECTING: DiagnosticStatus.WARN,
+           BridgeStatus.STALE: DiagnosticStatus.WARN, BridgeStatus.DISCONNECTED: DiagnosticStatus.ERROR}
+_STATE_NAMES = {BridgeStatus.DISCONNECTED: "disconnected", BridgeStatus.CONNECTING: "connecting",
+                BridgeStatus.CONNECTED: "connected", BridgeStatus.STALE: "stale"}
+
+
+class SerialBridgeNode(Node):
+    def __init__(self, **kwargs) -> None:
+        super().__init__("serial_bridge_node", **kwargs)
+        self._params = declare_parameters(self, PARAMETER_SPECS)
+        self.config = BridgeConfig.from_params(self._params)
+        self.profile = self.config["profile"]
+        self.core = BridgeCore(self.profile, self.config)
+        self.transport = Transport(self.config["port"], int(self.config["baud"]),
+                                   timeout=self.config["read_timeout"])
+        self._backoff = Backoff(self.config["reconnect_backoff_min"],
+                                self.config["reconnect_backoff_max"])
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self.link_state = BridgeStatus.DISCONNECTED
+        self._acks_at_open = 0
+        self._published_version = -1
+        self._last_error = ""
+
+        self._joint_states = self.create_publisher(JointState, topics.JOINT_STATES, 10)
+        self._status = self.create_publisher(BridgeStatus, topics.BRIDGE_STATUS, 10)
+        self._diagnostics = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
+        self.create_subscription(JointState, topics.JOINT_COMMANDS, self._on_joint_command, 10)
+        self.create_service(SetBool, topics.BRIDGE_TORQUE, self._on_torque)
+        self.create_service(Trigger, topics.BRIDGE_REBOOT, self._on_reboot)
+        self.create_timer(1.0, self._publish_status)
+        self._thread = threading.Thread(target=self._io_loop, name="serial-bridge-io", daemon=True)
+        self._thread.start()
+        self.get_logger().info(f"profile {self.profile} on {self.config['port']} "
+                               f"at {self.config['baud']} baud")
+
+    # -- ROS side ---------------------------------------------------------------------------
+    def _on_joint_command(self, msg: JointState) -> None:
+        try:
+            goals = goals_from_joint_state(msg)
+            with self._lock:
+                self.core.set_goals(goals, time.monotonic())
+        except LimitError as exc:
+            self.get_logger().warning(f"joint command rejected: {exc}", throttle_duration_sec=1.0)
+            return
+        except ValueError as exc:
+            with self._lock:
+                self.core.stats.goals_rejected += 1
+            self.get_logger().warning(f"joint command rejected: {exc}", throttle_duration_sec=1.0)
+            return
+        self.transport.wake()
+
+    def _on_torque(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
+        try:
+            with self._lock:
+                self.core.request_torque(bool(request.data), time.monotonic())
+        except ValueError as exc:
+            response.success, response.message = False, str(exc)
+            return response
+        self.transport.wake()
+        response.success = self.transport.is_open
+        response.message = (f"torque {'on' if request.data else 'off'} queued" if response.success
+                            else f"queued; the port is not open ({self._last_error})")
+        return response
+
+    def _on_reboot(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        with self._lock:
+            self.core.request_reboot(time.monotonic())
+        self.transport.wake()
+        response.success = self.transport.is_open
+        response.message = ("reboot and start-up sequence queued" if response.success
+                            else f"queued; the port is not open ({self._last_error})")
+        return response
+
+    def status_message(self) -> tuple[BridgeStatus, dict]:
+        with self._lock:
+            stats = self.core.stats
+            msg = BridgeStatus(link_state=self.link_state, port=self.config["port"],
+                               profile=self.profile, frames_sent=stats.frames_sent,
+                               frames_acknowledged=stats.frames_acknowledged,
+                               replies_missing=stats.replies_missing,
+                               checksum_errors=stats.checksum_errors,
+                               bytes_discarded=stats.bytes_discarded, reconnects=stats.reconnects,
+                               goals_rejected=stats.goals_rejected,
+                               last_round_trip=float(stats.last_round_trip))
+            extra = {"firmware_rejected": stats.firmware_rejected,
+                     "firmware_rx_errors": stats.firmware_rx_errors,
+                     "watchdog_trips": stats.watchdog_trips,
+                     "servo_errors": stats.servo_errors}
+        msg.header.stamp = self.get_clock().now().to_msg()
+        return msg, extra
+
+    def _publish_status(self) -> None:
+        msg, extra = self.status_message()
+        self._status.publish(msg)
+        level = _LEVELS[msg.link_state]
+        if extra["servo_errors"] and level == DiagnosticStatus.OK:
+            level = DiagnosticStatus.WARN
+        state = _STATE_NAMES[msg.link_state]
+        values = {name: str(getattr(msg, name)) for name in (
+            "profile", "frames_sent", "frames_acknowledged", "replies_missing", "checksum_errors",
+            "bytes_discarded", "reconnects", "goals_rejected", "last_round_trip")}
+        values.update({k: str(v) for k, v in extra.items()})
+        diagnostic = DiagnosticStatus(
+            level=level, name="serial_bridge_node: link", hardware_id=msg.port,
+            message=state + (f" ({self._last_error})" if self._last_error and
+                             msg.link_state == BridgeStatus.DISCONNECTED else ""),
+            values=[KeyValue(key=k, value=v) for k, v in values.items()])
+        array = DiagnosticArray(status=[diagnostic])
+        array.header.stamp = msg.header.stamp
+        self._diagnostics.publish(array)
+
+    def _publish_joint_states(self) -> None:
+        with self._lock:
+            version = self.core.joint_state_version
+            if version == self._published_version:
+                return
+            self._published_version = version
+            positions = dict(self.core.joint_positions)
+            efforts = dict(self.core.joint_efforts)
+        names = [n for n in JOINT_NAMES if n in positions]
+        msg = JointState(name=names, position=[positions[n] for n in names])
+        if efforts:
+            msg.effort = [efforts.get(n, math.nan) for n in names]
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self._joint_states.publish(msg)
+
+    def _set_state(self, state: int) -> None:
+        if state != self.link_state:
+            self.link_state = state
+            self.get_logger().info(f"link {_STATE_NAMES[state]}")
+            self._publish_status()
+
+    # -- the I/O thread ---------------------------------------------------------------------
+    def _io_loop(self) -> None:
+        next_attempt = 0.0
+        while not self._stop.is_set():
+            now = time.monotonic()
+            if not self.transport.is_open:
+                if now < next_attempt:
+                    self._stop.wait(min(0.05, next_attempt - now))
+                    continue
+                if not self._connect():
+                    next_attempt = time.monotonic() + self._backoff.next_delay()
+                continue
+            try:
+                data = self.transport.read()
+                now = time.monotonic()
+                with self._lock:
+                    if data:
+                        self.core.on_reply_bytes(data, now)
+                    out = self.core.due_frames(now)
+                    silent = self.core.silent_for(now)
+                for frame in out:
+                    self.transport.write(frame)
+                self._publish_joint_states()
+                self._update_state(silent)
+                limit = self.config["stale_reconnect"]
+                if limit and silent > limit:
+                    self.get_logger().warning(f"no reply for {silent:.1f} s: reopening the port")
+                    self.transport.close()
+                    self._set_state(BridgeStatus.DISCONNECTED)
+                    next_attempt = time.monotonic() + self._backoff.next_delay()
+            except TransportError as exc:
+                self._last_error = str(exc)
+                self.get_logger().warning(f"link lost: {exc}")
+                self.transport.close()
+                self._set_state(BridgeStatus.DISCONNECTED)
+                next_attempt = time.monotonic() + self._backoff.next_delay()
+        self.transport.close()
+
+    def _connect(self) -> bool:
+        try:
+            self.transport.open()
+        except TransportError as exc:
+            if exc.args and str(exc) != self._last_error:
+                self.get_logger().warning(f"{exc}; retrying with backoff")
+            self._last_error = str(exc)
+            return False
+        with self._lock:
+            self._acks_at_open = self.core.stats.frames_acknowledged
+        self._set_state(BridgeStatus.CONNECTING)
+        try:
+            with self._lock:
+                out = self.core.startup(time.monotonic())
+            for frame in out:
+                self.transport.write(frame)
+        except TransportError as exc:
+            self._last_error = str(exc)
+            self.transport.close()
+            self._set_state(BridgeStatus.DISCONNECTED)
+            return False
+        self._backoff.reset()
+        self._last_error = ""
+        return True
+
+    def _update_state(self, silent: float) -> None:
+        if self.core.stats.frames_acknowledged == self._acks_at_open:
+            state = BridgeStatus.CONNECTING
+        elif silent > self.config["reply_timeout"]:
+            state = BridgeStatus.STALE
+        else:
+            state = BridgeStatus.CONNECTED
+        self._set_state(state)
+
+    def close(self) -> None:
+        """Stop the I/O thread and release the port."""
+        self._stop.set()
+        self.transport.wake()
+        if self._thread.is_alive():
+            self._thread.join(timeout=5)
+        self.transport.dispose()
+
+    def destroy_node(self):
+        if not self._stop.is_set():
+            self.close()
+        return super().destroy_node()
+
+
+def goals_from_joint_state(msg: JointState) -> dict[str, float]:
+    """{name: position} of a command; ValueError for mismatched lengths or a repeated name
+    (names, finiteness and limits are checked by the core)."""
+    if len(msg.name) != len(msg.position):
+        raise ValueError(f"{len(msg.name)} names but {len(msg.position)} positions")
+    if not msg.name:
+        raise ValueError("no joints in the command")
+    goals = dict(zip(msg.name, (float(p) for p in msg.position)))
+    if len(goals) != len(msg.name):
+        raise ValueError("a joint is named twice")
+    return goals
+
+
+def main(args=None) -> int:
+    return run_node(lambda: SerialBridgeNode(), args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
