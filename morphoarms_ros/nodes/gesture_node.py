@@ -155,6 +155,11 @@ class GestureNode(Node):
     def recognizer(self) -> GestureRecognizer:
         return self._recognizer
 
+    @property
+    def mode(self) -> Mode:
+        """The gait mode the bindings are looked up in (from /gait_status)."""
+        return self._mode
+
 
 def main(args=None) -> int:
     return run_node(lambda: GestureNode(), args)
