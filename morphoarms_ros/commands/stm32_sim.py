@@ -1,0 +1,73 @@
+"""``morphoarms stm32-sim``: the STM32 firmware (either profile) on a pty, with faults."""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "stm32-sim", help="simulate the STM32 and its 16 servos on a pty",
+        description="Serve the firmware side of a profile on a pseudo-terminal. The first "
+                    "line of stdout is the path to open (the --link symlink when given). "
+                    "Runs until Ctrl-C.")
+    parser.add_argument("--profile", choices=("morphogear", "ticks"), default="morphogear")
+    parser.add_argument("--link", default=None,
+                        help="stable symlink to the pty (kept across --vanish-every)")
+    parser.add_argument("--drop", type=float, default=0.0, help="probability of dropping a reply")
+    parser.add_argument("--corrupt", type=float, default=0.0,
+                        help="probability of flipping a bit in a reply")
+    parser.add_argument("--delay", type=float, default=0.0, help="reply delay in seconds")
+    parser.add_argument("--silent-after", type=float, default=None,
+                        help="stop answering after this many seconds")
+    parser.add_argument("--vanish-every", type=float, default=None,
+                        help="close the pty every this many seconds (an unplug) ...")
+    parser.add_argument("--vanish-for", type=float, default=1.0,
+                        help="... and bring it back after this many seconds (default 1)")
+    parser.add_argument("--speed-scale", type=float, default=1.0,
+                        help="multiply every servo speed (default 1)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the fault dice")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from firmware_bridge.stm32_sim import PtySimulator, SimConfig, SimFaults, Stm32Sim
+
+    for name in ("drop", "corrupt"):
+        if not 0.0 <= getattr(args, name) <= 1.0:
+            print(f"error: --{name} is a probability (0..1)", file=sys.stderr)
+            return 2
+    if args.delay < 0 or args.speed_scale <= 0:
+        print("error: --delay must be >= 0 and --speed-scale > 0", file=sys.stderr)
+        return 2
+    faults = SimFaults(drop=args.drop, corrupt=args.corrupt, delay=args.delay)
+    sim = Stm32Sim(args.profile, SimConfig(speed_scale=args.speed_scale), faults, seed=args.seed)
+    try:
+        runner = PtySimulator(sim, link=args.link)
+    except OSError as exc:
+        print(f"error: cannot create the pty: {exc}", file=sys.stderr)
+        return 1
+    print(runner.path, flush=True)
+    print(f"# {args.profile} firmware on {runner.device}", file=sys.stderr, flush=True)
+    start = time.monotonic()
+    next_vanish = start + args.vanish_every if args.vanish_every else None
+    try:
+        while True:
+            runner.poll(0.002)
+            now = time.monotonic()
+            if args.silent_after is not None and not faults.silent and now - start >= args.silent_after:
+                faults.silent = True
+                print("# silent from now on", file=sys.stderr, flush=True)
+            if next_vanish is not None and now >= next_vanish:
+                runner.vanish(args.vanish_for)
+                print(f"# vanished for {args.vanish_for} s", file=sys.stderr, flush=True)
+                next_vanish = now + args.vanish_every + args.vanish_for
+    except KeyboardInterrupt:
+        pass
+    finally:
+        runner.stop()
+        c = sim.counts
+        print(f"# received {c.received} frames, sent {c.replies} replies, dropped {c.dropped}, "
+              f"corrupted {c.corrupted}, silenced {c.silenced}", file=sys.stderr, flush=True)
+    return 0
