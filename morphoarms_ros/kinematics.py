@@ -119,20 +119,25 @@ def inverse_kinematics(limb: str, target: Point | tuple[float, float, float],
     horizontal = math.hypot(dx, dy)
     if horizontal < 1e-9:
         raise IKError(f"{limb}: target lies on the shoulder yaw axis")
-    shoulder = _wrap(math.atan2(dy, dx) - LIMB_DIRECTIONS[limb])
-    reach = horizontal - geometry.shoulder_link
     a, b = geometry.upper_arm, geometry.forearm
-    cos_elbow = (reach * reach + dz * dz - a * a - b * b) / (2 * a * b)
-    if not -1.0 - 1e-12 <= cos_elbow <= 1.0 + 1e-12:
-        distance = math.hypot(reach, dz)
-        raise IKError(f"{limb}: target ({x:.3f}, {y:.3f}, {z:.3f}) m is out of reach "
-                      f"({distance:.3f} m from the upper-arm joint; reach "
-                      f"{abs(a - b):.3f}..{a + b:.3f} m)")
-    elbow = math.acos(max(-1.0, min(1.0, cos_elbow)))
     solutions = []
-    for fore in (-elbow, elbow):
-        upper = math.atan2(dz, reach) - math.atan2(b * math.sin(fore), a + b * math.cos(fore))
-        solutions.append(LimbAngles(shoulder, _wrap(upper), fore))
+    distances = []
+    # The tip may lie ahead of the yaw axis along the limb or, folded back, behind it.
+    for side in (1.0, -1.0):
+        shoulder = _wrap(math.atan2(dy, dx) - LIMB_DIRECTIONS[limb] + (0.0 if side > 0 else math.pi))
+        reach = side * horizontal - geometry.shoulder_link
+        distances.append(math.hypot(reach, dz))
+        cos_elbow = (reach * reach + dz * dz - a * a - b * b) / (2 * a * b)
+        if not -1.0 - 1e-12 <= cos_elbow <= 1.0 + 1e-12:
+            continue
+        elbow = math.acos(max(-1.0, min(1.0, cos_elbow)))
+        for fore in (-elbow, elbow):
+            upper = math.atan2(dz, reach) - math.atan2(b * math.sin(fore), a + b * math.cos(fore))
+            solutions.append(LimbAngles(shoulder, _wrap(upper), fore))
+    if not solutions:
+        raise IKError(f"{limb}: target ({x:.3f}, {y:.3f}, {z:.3f}) m is out of reach "
+                      f"({distances[0]:.3f} m from the upper-arm joint; reach "
+                      f"{abs(a - b):.3f}..{a + b:.3f} m)")
     if limits is not None:
         errors = []
         valid = []

@@ -200,6 +200,18 @@ class GaitEngine:
             return CommandResult(True, f"already in {self._mode.label} mode")
         return self.command("switch_mode", t)
 
+    def reconfigure(self, config: GaitConfig, t: float) -> str | None:
+        """Use ``config`` from now on (idle only; mode, pose and counters are kept).
+        Returns None when applied, else the reason it was refused."""
+        if self.busy(t):
+            return "cannot change the gait configuration while a primitive runs"
+        try:
+            validate_config(config)
+        except ValueError as exc:
+            return str(exc)
+        self.config = config
+        return None
+
     def plan(self, word: str, mode: Mode, pose: Mapping[str, float]) -> tuple[Trajectory, Mode]:
         """The trajectory ``word`` would run from ``pose`` in ``mode`` and the mode after
         it; raises PlanError. Does not change the engine."""

@@ -1,0 +1,362 @@
+"""Gait core: every primitive's invariants, the state machine, the configuration."""
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from firmware_bridge.joints import JOINT_NAMES, LIMBS, STANCE, JointLimits, stance_pose
+from morphoarms_ros.config import load_node_params
+from morphoarms_ros.gait import (GAIT_DEFAULTS, GAIT_PARAMETERS, GaitConfig, GaitEngine,
+                                 start_pose)
+from morphoarms_ros.gait.primitives import manipulation_pose
+from morphoarms_ros.kinematics import LimbGeometry, forward_kinematics, limb_angles
+from morphoarms_ros.vocabulary import COMMANDS, Mode
+
+CONFIG = GaitConfig.from_files()
+# Each command and the resting modes it is valid in, from the paper (robot.md).
+VALID_IN = {
+    **{w: {Mode.LOCOMOTION} for w in ("step_forward", "step_backward", "step_left", "step_right",
+                                      "rotate_left", "rotate_right")},
+    "switch_mode": {Mode.LOCOMOTION, Mode.MANIPULATION},
+    **{w: {Mode.MANIPULATION} for w in ("arm_forward", "arm_backward", "arm_left", "arm_right",
+                                        "arm_up", "arm_down", "gripper_open", "gripper_close")},
+}
+RATE = 1000.0
+
+
+def samples(trajectory, rate=RATE):
+    return [(t, trajectory.sample_vector(t)) for t in trajectory.times(rate)]
+
+
+def check_invariants(config, trajectory, start):
+    limits = config.limits
+    points = samples(trajectory)
+    assert points[0][1] == pytest.approx(tuple(start[n] for n in JOINT_NAMES))
+    for _, vector in points:
+        for name, value in zip(JOINT_NAMES, vector):
+            assert limits.within(name, value), (trajectory.name, name, value)
+    fastest = 0.0
+    for (t0, a), (t1, b) in zip(points, points[1:]):
+        if t1 > t0:
+            fastest = max(fastest, max(abs(y - x) for x, y in zip(a, b)) / (t1 - t0))
+    assert fastest <= config["max_joint_speed"] * (1 + 1e-6), (trajectory.name, fastest)
+    return points
+
+
+def valid_cases():
+    for word, modes in VALID_IN.items():
+        for mode in modes:
+            yield word, mode
+
+
+@pytest.mark.parametrize("time_scale", [1.0, 0.1])
+@pytest.mark.parametrize("word, mode", sorted(valid_cases(), key=str))
+def test_every_primitive_stays_within_limits_and_speed(word, mode, time_scale):
+    config = CONFIG.with_changes(time_scale=time_scale)
+    engine = GaitEngine(config, mode)
+    start = engine.sample(0.0)
+    trajectory, final_mode = engine.plan(word, mode, start)
+    check_invariants(config, trajectory, start)
+    end = trajectory.sample(trajectory.duration)
+    if word == "switch_mode":
+        other = Mode.MANIPULATION if mode == Mode.LOCOMOTION else Mode.LOCOMOTION
+        assert final_mode == other
+        assert end == pytest.approx(start_pose(config, other))
+    elif mode == Mode.LOCOMOTION:
+        assert end == pytest.approx(stance_pose(config["gripper.closed"]))
+
+
+def test_durations_are_the_papers_and_scale():
+    engine = GaitEngine(CONFIG)
+    stance = start_pose(CONFIG, Mode.LOCOMOTION)
+    manip = start_pose(CONFIG, Mode.MANIPULATION)
+    assert engine.plan("step_forward", Mode.LOCOMOTION, stance)[0].duration == pytest.approx(4.0)
+    assert engine.plan("rotate_left", Mode.LOCOMOTION, stance)[0].duration == pytest.approx(10.0)
+    assert engine.plan("switch_mode", Mode.LOCOMOTION, stance)[0].duration == pytest.approx(15.0)
+    assert engine.plan("gripper_open", Mode.MANIPULATION, manip)[0].duration == pytest.approx(5.0)
+    half = GaitEngine(CONFIG.with_changes(time_scale=2.0))
+    assert half.plan("step_left", Mode.LOCOMOTION, stance)[0].duration == pytest.approx(8.0)
+
+
+def test_a_too_short_duration_is_stretched_to_the_speed_limit():
+    config = CONFIG.with_changes(duration__step=0.2, max_joint_speed=2.0)
+    trajectory, _ = GaitEngine(config).plan("step_forward", Mode.LOCOMOTION, stance_pose())
+    assert trajectory.duration > 0.2
+    check_invariants(config, trajectory, stance_pose())
+
+
+@pytest.mark.parametrize("word, leading", [("step_forward", "front"), ("step_backward", "back"),
+                                           ("step_left", "left"), ("step_right", "right")])
+def test_step_sequence(word, leading):
+    config = CONFIG
+    trajectory, _ = GaitEngine(config).plan(word, Mode.LOCOMOTION, stance_pose())
+    opposite = {"front": "back", "back": "front", "left": "right", "right": "left"}[leading]
+    side = [l for l in LIMBS if l not in (leading, opposite)]
+    extreme = config["step.sweep_angle"]
+    points = [trajectory.sample(t) for _, t in enumerate(trajectory.times(200))]
+    labels = trajectory.segment_labels()
+    sweep = [(a, b) for a, b, label in labels if label == "sweep"]
+    assert len(sweep) == 1
+    t0, t1 = sweep[0]
+    at_start, at_end = trajectory.sample(t0), trajectory.sample(t1)
+    for limb in side:
+        first, last = at_start[f"{limb}_shoulder"], at_end[f"{limb}_shoulder"]
+        assert abs(first) == pytest.approx(extreme) and last == pytest.approx(-first)
+        # The limb's foot starts ahead of its shoulder (towards the leading limb).
+        foot = forward_kinematics(limb, limb_angles(at_start, limb), config.geometry)
+        lead_axis = forward_kinematics(leading, (0, STANCE["upper_arm"], STANCE["forearm"]),
+                                       config.geometry)
+        shoulder = forward_kinematics(limb, (0, STANCE["upper_arm"], STANCE["forearm"]), config.geometry)
+        ahead = (foot.x - shoulder.x) * lead_axis.x + (foot.y - shoulder.y) * lead_axis.y
+        assert ahead > 0
+    lifted_in_sweep = False
+    for i in range(1, 20):
+        pose = trajectory.sample(t0 + (t1 - t0) * i / 20)
+        for limb in side:  # forearm vertical, body lifted (upper arm lower than in stance)
+            assert pose[f"{limb}_upper_arm"] + pose[f"{limb}_forearm"] == pytest.approx(-math.pi / 2)
+            assert pose[f"{limb}_upper_arm"] < STANCE["upper_arm"] - 1e-4
+        for limb in (leading, opposite):
+            lifted_in_sweep = True
+            assert pose[f"{limb}_upper_arm"] > STANCE["upper_arm"]
+    assert lifted_in_sweep
+    # Outside the sweep at most one limb is off the ground at a time.
+    for t in trajectory.times(100):
+        if t0 <= t <= t1:
+            continue
+        pose = trajectory.sample(t)
+        raised = [l for l in side if pose[f"{l}_upper_arm"] > STANCE["upper_arm"] + 1e-6]
+        assert len(raised) <= 1
+    assert points[-1] == pytest.approx(stance_pose())
+
+
+@pytest.mark.parametrize("word, sign", [("rotate_left", -1.0), ("rotate_right", 1.0)])
+def test_rotation_turns_all_shoulders_feet_down_then_limbs_one_by_one(word, sign):
+    trajectory, _ = GaitEngine(CONFIG).plan(word, Mode.LOCOMOTION, stance_pose())
+    first_end = trajectory.segment_labels()[0][1]
+    turned = trajectory.sample(first_end)
+    for limb in LIMBS:
+        assert turned[f"{limb}_shoulder"] == pytest.approx(sign * CONFIG["rotation.angle"])
+        assert turned[f"{limb}_upper_arm"] == pytest.approx(STANCE["upper_arm"])
+    for t in trajectory.times(100):
+        pose = trajectory.sample(t)
+        raised = [l for l in LIMBS if pose[f"{l}_upper_arm"] > STANCE["upper_arm"] + 1e-6]
+        assert len(raised) <= 1
+        if t <= first_end:
+            assert not raised
+
+
+def test_switch_mode_turns_the_side_limbs_forward_then_raises_the_front_limb():
+    trajectory, _ = GaitEngine(CONFIG).plan("switch_mode", Mode.LOCOMOTION, stance_pose())
+    end = trajectory.sample(trajectory.duration)
+    assert end["left_shoulder"] == pytest.approx(-math.pi / 6)
+    assert end["right_shoulder"] == pytest.approx(math.pi / 6)
+    assert end["front_upper_arm"] > 0  # raised above the horizontal
+    labels = [label for _, _, label in trajectory.segment_labels()]
+    assert labels.index("raise front") > max(labels.index("put down left"),
+                                             labels.index("put down right"))
+
+
+def gripper_tip(pose):
+    return forward_kinematics("front", limb_angles(pose, "front"), LimbGeometry())
+
+
+@pytest.mark.parametrize("word, axis", [("arm_forward", (1, 0, 0)), ("arm_backward", (-1, 0, 0)),
+                                        ("arm_left", (0, 1, 0)), ("arm_right", (0, -1, 0)),
+                                        ("arm_up", (0, 0, 1)), ("arm_down", (0, 0, -1))])
+def test_arm_commands_move_the_gripper_by_the_increment(word, axis):
+    engine = GaitEngine(CONFIG, Mode.MANIPULATION)
+    before = gripper_tip(engine.sample(0.0))
+    result = engine.command(word, 0.0)
+    assert result.accepted, result.reason
+    assert result.t_end <= 0.5  # "instant"
+    after = gripper_tip(engine.sample(result.t_end))
+    step = CONFIG["arm.increment"]
+    assert tuple(after) == pytest.approx(tuple(b + step * a for b, a in zip(before, axis)), abs=1e-9)
+
+
+def test_arm_refuses_with_a_reason_when_unreachable_and_keeps_its_pose():
+    engine = GaitEngine(CONFIG, Mode.MANIPULATION)
+    t = 0.0
+    for _ in range(100):
+        result = engine.command("arm_forward", t)
+        t = max(t, result.t_end) + 0.01
+        if not result.accepted:
+            break
+    assert not result.accepted
+    assert "reach" in result.reason or "limits" in result.reason
+    pose = engine.sample(t)
+    CONFIG.limits.check_all(pose)
+    t += 10
+    assert engine.sample(t) == pose
+    engine, t = GaitEngine(CONFIG, Mode.MANIPULATION), 0.0
+    left = 0
+    for _ in range(100):
+        result = engine.command("arm_left", t)
+        t = max(t, result.t_end) + 0.01
+        if not result.accepted:
+            break
+        left += 1
+    assert not result.accepted and "limits" in result.reason and left >= 3
+    assert abs(engine.sample(t)["front_shoulder"]) <= math.pi / 6 + 1e-9
+
+
+def test_gripper_open_and_close():
+    engine = GaitEngine(CONFIG, Mode.MANIPULATION)
+    result = engine.command("gripper_open", 1.0)
+    assert result.accepted and result.t_end == pytest.approx(6.0)
+    assert engine.sample(3.5)["front_gripper"] == pytest.approx(0.6)
+    assert engine.sample(6.0)["front_gripper"] == pytest.approx(CONFIG["gripper.open"])
+    assert engine.command("gripper_close", 6.0).accepted
+    assert engine.sample(11.0)["front_gripper"] == pytest.approx(CONFIG["gripper.closed"])
+
+
+# -- state machine ---------------------------------------------------------------------
+@pytest.mark.parametrize("mode", [Mode.LOCOMOTION, Mode.MANIPULATION])
+@pytest.mark.parametrize("word", COMMANDS)
+def test_every_command_in_every_idle_mode(word, mode):
+    engine = GaitEngine(CONFIG, mode)
+    result = engine.command(word, 0.0)
+    if mode in VALID_IN.get(word, set()):
+        assert result.accepted, result.reason
+        assert result.reason == ""
+    elif word == "cancel_rotation" and mode == Mode.LOCOMOTION:
+        assert not result.accepted and result.reason == "no rotation in progress"
+    else:
+        assert not result.accepted
+        assert result.reason == f"{word} is not valid in {mode.label} mode"
+    status = engine.status(0.0)
+    assert status.last_command == word and status.last_accepted == result.accepted
+    assert (status.commands_accepted, status.commands_rejected) == (
+        (1, 0) if result.accepted else (0, 1))
+
+
+RUNNING = [(Mode.LOCOMOTION, w) for w in ("step_forward", "step_left", "rotate_left",
+                                          "rotate_right", "switch_mode")] + \
+          [(Mode.MANIPULATION, w) for w in ("arm_up", "gripper_open", "switch_mode")]
+
+
+@pytest.mark.parametrize("mode, running", RUNNING)
+def test_every_command_while_busy_is_rejected_except_cancel_during_rotation(mode, running):
+    for word in COMMANDS:
+        engine = GaitEngine(CONFIG, mode)
+        started = engine.command(running, 0.0)
+        assert started.accepted
+        t = (started.t_start + started.t_end) / 2
+        status = engine.status(t)
+        assert status.busy and status.active_primitive == running
+        assert status.mode == (Mode.TRANSITION if running == "switch_mode" else mode)
+        result = engine.command(word, t)
+        if word == "cancel_rotation" and running.startswith("rotate"):
+            assert result.accepted
+        else:
+            assert not result.accepted and result.reason == "busy", (word, running)
+            assert engine.status(t).active_primitive == running
+        # Nothing queued: after the end the engine is idle.
+        assert not engine.busy(max(started.t_end, result.t_end) + 1e-6)
+
+
+def test_unknown_command_and_time_going_backwards_are_rejected():
+    engine = GaitEngine(CONFIG)
+    assert engine.command("jump", 0.0).reason == "unknown command 'jump'"
+    assert engine.command("step_left", 5.0).accepted
+    late = engine.command("step_right", 1.0)
+    assert not late.accepted and "backwards" in late.reason
+
+
+def test_cancel_rotation_returns_safely_to_stance_from_where_it_was():
+    config = CONFIG
+    engine = GaitEngine(config)
+    rotation = engine.command("rotate_left", 0.0)
+    engine.pop_events()
+    for t_cancel in (1.0, 4.0):
+        engine = GaitEngine(config)
+        engine.command("rotate_left", 0.0)
+        engine.pop_events()
+        before = engine.sample(t_cancel)
+        result = engine.command("cancel_rotation", t_cancel)
+        assert result.accepted and result.t_end < rotation.t_end + 10
+        events = [(e.kind, e.primitive) for e in engine.pop_events()]
+        assert events == [("cancelled", "rotate_left"), ("started", "cancel_rotation")]
+        assert engine.sample(t_cancel) == pytest.approx(before)
+        trajectory, t_start = engine.active_trajectory()
+        check_invariants(config, trajectory, before)
+        assert engine.status(t_cancel + 0.1).active_primitive == "cancel_rotation"
+        assert engine.sample(result.t_end) == pytest.approx(stance_pose(config["gripper.closed"]))
+        assert not engine.busy(result.t_end)
+        assert engine.pop_events()[-1].kind == "finished"
+
+
+def test_events_and_progress():
+    engine = GaitEngine(CONFIG)
+    result = engine.command("step_forward", 10.0)
+    assert engine.status(12.0).progress == pytest.approx(0.5)
+    assert engine.status(14.0).busy is False
+    events = engine.pop_events()
+    assert [(e.kind, e.primitive, e.t_start, e.t_end) for e in events] == [
+        ("started", "step_forward", 10.0, result.t_end), ("finished", "step_forward", 10.0, result.t_end)]
+    assert engine.pop_events() == []
+
+
+def test_mode_switch_round_trip_and_set_mode():
+    engine = GaitEngine(CONFIG)
+    assert engine.set_mode(Mode.LOCOMOTION, 0.0).reason == "already in locomotion mode"
+    result = engine.set_mode(Mode.MANIPULATION, 0.0)
+    assert result.accepted and engine.status(1.0).mode == Mode.TRANSITION
+    assert engine.status(result.t_end).mode == Mode.MANIPULATION
+    assert engine.sample(result.t_end) == pytest.approx(manipulation_pose(CONFIG, stance_pose()))
+    back = engine.command("switch_mode", result.t_end)
+    assert back.accepted and engine.status(back.t_end).mode == Mode.LOCOMOTION
+    assert engine.sample(back.t_end) == pytest.approx(stance_pose())
+
+
+def test_switch_back_after_arm_moves_is_within_limits():
+    engine = GaitEngine(CONFIG, Mode.MANIPULATION)
+    t = 0.0
+    for word in ("arm_left", "arm_left", "arm_up", "gripper_open"):
+        result = engine.command(word, t)
+        assert result.accepted, result.reason
+        t = result.t_end
+    start = engine.sample(t)
+    trajectory, mode = engine.plan("switch_mode", Mode.MANIPULATION, start)
+    check_invariants(CONFIG, trajectory, start)
+    end = trajectory.sample(trajectory.duration)
+    expected = stance_pose(CONFIG["gripper.closed"])
+    expected["front_gripper"] = CONFIG["gripper.open"]
+    assert mode == Mode.LOCOMOTION and end == pytest.approx(expected)
+
+
+# -- configuration ---------------------------------------------------------------------
+def test_gait_yaml_holds_exactly_the_declared_parameters_at_their_defaults():
+    params = load_node_params("gait.yaml", "gait_node")
+    assert set(params) == {p.name for p in GAIT_PARAMETERS}
+    for name, value in params.items():
+        assert value == GAIT_DEFAULTS[name], name
+
+
+def test_config_reads_the_shared_joint_limits():
+    params = dict(load_node_params("robot.yaml", "gait_node"))
+    params["joint_limits.shoulder"] = [-0.6, 0.6]
+    config = GaitConfig.from_params(params)
+    assert config.limits["left_shoulder"] == (-0.6, 0.6)
+    assert GaitConfig.from_files().limits == JointLimits()
+
+
+@pytest.mark.parametrize("name, value", [("time_scale", 0.0), ("time_scale", "fast"),
+                                         ("step.xi_formula", "magic"), ("max_joint_speed", float("nan")),
+                                         ("duration.step", True)])
+def test_bad_parameters_are_refused_with_their_name(name, value):
+    with pytest.raises(ValueError, match=name.replace(".", r"\.")):
+        GaitConfig.from_params({name: value})
+
+
+def test_a_configuration_outside_the_joint_limits_is_refused():
+    with pytest.raises(ValueError, match="limits"):
+        GaitEngine(CONFIG.with_changes(step__sweep_angle=0.7))
+    with pytest.raises(ValueError, match="limits"):
+        GaitEngine(CONFIG.with_changes(gripper__open=2.0))
+    engine = GaitEngine(CONFIG)
+    assert "limits" in engine.reconfigure(CONFIG.with_changes(rotation__angle=0.9), 0.0)
+    assert engine.reconfigure(CONFIG.with_changes(time_scale=2.0), 0.0) is None
+    engine.command("step_left", 0.0)
+    assert "while a primitive runs" in engine.reconfigure(CONFIG, 1.0)
