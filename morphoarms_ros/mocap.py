@@ -210,7 +210,11 @@ def json_line(name: str, translation_m: Sequence[float] | None, frame: int | Non
 # ---------------------------------------------------------------------- rotations
 
 def euler_xyz_to_quaternion(rx: float, ry: float, rz: float) -> Quat:
-    """Intrinsic X-Y'-Z'' Euler angles (R = Rx Ry Rz, as Vicon's EulerXYZ) -> (x, y, z, w)."""
+    """Intrinsic X-Y'-Z'' Euler angles (R = Rx Ry Rz, as Vicon's EulerXYZ) -> (x, y, z, w).
+
+    Non-finite angles give a NaN quaternion (so the sample counts as non-finite)."""
+    if not (math.isfinite(rx) and math.isfinite(ry) and math.isfinite(rz)):
+        return (math.nan, math.nan, math.nan, math.nan)
     cx, sx = math.cos(rx / 2), math.sin(rx / 2)
     cy, sy = math.cos(ry / 2), math.sin(ry / 2)
     cz, sz = math.cos(rz / 2), math.sin(rz / 2)
