@@ -31,8 +31,8 @@ gait_node:
       forearm: -1.5707963267948966  # Forearm of a lifted limb (rad)
     manipulation:
       side_angle: 0.5235987755982988  # How far the two side limbs turn forward in manipulation mode (rad)
-      upper_arm: 0.3490658503988659  # Upper arm of the raised forward limb (rad)
-      forearm: -0.6981317007977318  # Forearm of the raised forward limb (rad)
+      upper_arm: 0.5235987755982988  # Upper arm of the raised forward limb (rad)
+      forearm: -1.3962634015954636  # Forearm of the raised forward limb (rad)
     gripper:
       open: 1.2  # Gripper angle when open (rad)
       closed: 0.0  # Gripper angle when closed (rad)
