@@ -65,7 +65,7 @@ class MocapRelayNode(Node):
         self._relay = MocapRelay(relay_config_from_params(self._params))
         self._frame_id = self._params["frame_id"]
         qos = pose_qos(self._params["qos_reliability"], self._params["qos_depth"])
-        self._publishers = {hand: self.create_publisher(PoseStamped, topics.HAND_POSE[hand], qos)
+        self._pose_publishers = {hand: self.create_publisher(PoseStamped, topics.HAND_POSE[hand], qos)
                             for hand in ("left", "right")}
         self._diagnostics = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
         self._selector = selectors.DefaultSelector()
@@ -136,7 +136,10 @@ class MocapRelayNode(Node):
         msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = pose.position
         o = msg.pose.orientation
         o.x, o.y, o.z, o.w = pose.orientation
-        self._publishers[pose.hand].publish(msg)
+        self._pose_publishers[pose.hand].publish(msg)
+
+    def pose_publisher(self, hand: str):
+        return self._pose_publishers[hand]
 
     def counters(self) -> dict[str, int]:
         with self._lock:
