@@ -1,0 +1,293 @@
+"""gait_node: commands in (/gesture_commands, the Execute action, SetMode), joint goals out.
+
+All behaviour is in :class:`morphoarms_ros.gait.GaitEngine`, driven by this node's clock
+(ROS time, so ``use_sim_time`` works); the node converts messages and publishes:
+/joint_commands (all 16 joints) at control_rate while moving and at idle_publish_rate
+when idle (once on becoming idle if that is 0), /gait_status on every change and at
+status_rate, the simulated /body_pose and /body_odom with the joint commands, and
+/diagnostics with the status.
+"""
+from __future__ import annotations
+
+import math
+import sys
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseStamped
+from morphoarms_msgs.action import Execute
+from morphoarms_msgs.msg import GaitStatus, GestureCommand
+from morphoarms_msgs.srv import SetMode
+from nav_msgs.msg import Odometry
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.node import Node
+from rclpy.task import Future
+from sensor_msgs.msg import JointState
+
+from firmware_bridge.joints import DEFAULT_LIMITS, JOINT_KINDS, JOINT_NAMES
+from morphoarms_ros import topics
+from morphoarms_ros.body_sim import BodyPose, BodySimulator
+from morphoarms_ros.gait import GAIT_PARAMETERS, GaitConfig, GaitEngine
+from morphoarms_ros.node_runtime import run_node
+from morphoarms_ros.ros_params import ParamSpec, declare_parameters, on_parameters_changed
+from morphoarms_ros.vocabulary import ROTATE_COMMANDS, Mode
+
+PARAMETERS = tuple(ParamSpec(p.name, p.default, p.description, p.range) for p in GAIT_PARAMETERS) + tuple(
+    ParamSpec(f"joint_limits.{kind}", list(DEFAULT_LIMITS[kind]),
+              f"[lower, upper] limits of every {kind} joint (rad); shared, from robot.yaml")
+    for kind in JOINT_KINDS)
+#: Parameters that need new timers or a new simulator: changed only by a restart.
+_RESTART_ONLY = {"control_rate", "status_rate", "geometry.body_radius", "geometry.shoulder_link",
+                 "geometry.upper_arm", "geometry.forearm", "body_sim.contact_tolerance",
+                 "frame.odom", "frame.base"} | {f"joint_limits.{k}" for k in JOINT_KINDS}
+
+
+def _quaternion_z(yaw: float) -> tuple[float, float]:
+    return math.sin(yaw / 2), math.cos(yaw / 2)
+
+
+class GaitNode(Node):
+    def __init__(self, **kwargs) -> None:
+        super().__init__("gait_node", **kwargs)
+        self._params = declare_parameters(self, PARAMETERS)
+        config = GaitConfig.from_params(self._params)
+        self.engine = GaitEngine(config)
+        self._sim = BodySimulator(config.geometry, config["body_sim.contact_tolerance"])
+        self._last_t = None
+        self._was_busy = False
+        self._last_joint_publish = float("-inf")
+        self._last_tick = None
+        self._last_status_key = None
+        self._last_pose: BodyPose | None = None
+        # Execute goals being run, by (primitive, t_start): (goal handle, outcome future).
+        self._goals: dict[tuple[str, float], tuple[object, Future]] = {}
+        self.late_ticks = 0
+
+        self._joint_pub = self.create_publisher(JointState, topics.JOINT_COMMANDS, 10)
+        self._status_pub = self.create_publisher(GaitStatus, topics.GAIT_STATUS, 10)
+        self._pose_pub = self.create_publisher(PoseStamped, topics.BODY_POSE, 10)
+        self._odom_pub = self.create_publisher(Odometry, topics.BODY_ODOM, 10)
+        self._diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
+        self.create_subscription(GestureCommand, topics.GESTURE_COMMANDS, self._on_gesture, 10)
+        self.create_service(SetMode, topics.SET_MODE, self._on_set_mode)
+        self._action = ActionServer(self, Execute, topics.EXECUTE, execute_callback=self._execute,
+                                    goal_callback=lambda goal: GoalResponse.ACCEPT,
+                                    cancel_callback=self._on_cancel)
+        on_parameters_changed(self, self._apply)
+        self.create_timer(1.0 / self._params["control_rate"], self._tick)
+        self.create_timer(1.0 / self._params["status_rate"], self._periodic_status)
+        self._publish_joints(self._now(), self.engine.sample(self._now()))
+        self.get_logger().info(
+            f"gait: {self.engine.mode.label} mode, control {self._params['control_rate']:.0f} Hz, "
+            f"xi formula {config['step.xi_formula']}, time scale {config['time_scale']:g}")
+
+    # -- time -------------------------------------------------------------------------
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _stamp(self, t: float):
+        from builtin_interfaces.msg import Time as TimeMsg
+
+        sec = math.floor(t)
+        return TimeMsg(sec=int(sec), nanosec=int(round((t - sec) * 1e9)) % 1_000_000_000)
+
+    def _time_went_back(self, t: float) -> bool:
+        """True (and the tick skipped) while ROS time is behind the engine's time: a
+        restarted simulation or a looping bag. An idle engine restarts from its pose."""
+        if self._last_t is None or t >= self._last_t:
+            self._last_t = t
+            return False
+        if not self.engine.busy(self._last_t):
+            self.get_logger().warning(f"ROS time went back from {self._last_t:.3f} s to {t:.3f} s; "
+                                      "restarting the gait engine from its current pose")
+            old = self.engine
+            self.engine = GaitEngine(old.config, old.mode, old.sample(self._last_t))
+            self._last_t = t
+            return False
+        return True
+
+    # -- inputs -----------------------------------------------------------------------
+    def _on_gesture(self, msg: GestureCommand) -> None:
+        self._run(msg.command, source="gesture")
+
+    def _run(self, word: str, source: str):
+        t = self._now()
+        result = self.engine.command(word, t)
+        if result.accepted:
+            self.get_logger().info(f"{source}: {word} accepted, runs until {result.t_end:.2f} s")
+        else:
+            self.get_logger().warning(f"{source}: {word!r} rejected: {result.reason}")
+        self._after_change(t)
+        return result
+
+    def _on_set_mode(self, request: SetMode.Request, response: SetMode.Response):
+        t = self._now()
+        if request.mode not in (SetMode.Request.LOCOMOTION, SetMode.Request.MANIPULATION):
+            response.success = False
+            response.message = f"unknown mode {request.mode}"
+        else:
+            result = self.engine.set_mode(Mode(request.mode), t)
+            response.success = result.accepted
+            response.message = result.reason or f"switching to {Mode(request.mode).label} mode"
+            if not result.accepted:
+                self.get_logger().warning(f"set_mode: rejected: {result.reason}")
+        self._after_change(t)
+        response.mode = int(self.engine.mode)
+        return response
+
+    def _on_cancel(self, goal_handle) -> CancelResponse:
+        """A running rotation can be cancelled (it runs cancel_rotation); nothing else."""
+        active = self.engine.active_trajectory()
+        if active and active[0].name in ROTATE_COMMANDS:
+            entry = self._goals.get((active[0].name, active[1]))
+            if entry is not None and entry[0] is goal_handle:
+                self._run("cancel_rotation", source="action cancel")
+                return CancelResponse.ACCEPT
+        return CancelResponse.REJECT
+
+    async def _execute(self, goal_handle):
+        word = goal_handle.request.command
+        result = self._run(word, source="action")
+        response = Execute.Result(accepted=result.accepted, finished=False, reason=result.reason)
+        if not result.accepted:
+            goal_handle.abort()
+            return response
+        future = Future()
+        self._goals[(word, result.t_start)] = (goal_handle, future)
+        self._after_change(self._now())  # a primitive with nothing to do ends at once
+        outcome = await future
+        if outcome == "finished":
+            response.finished = True
+            goal_handle.succeed()
+        else:
+            response.reason = "cancelled: cancel_rotation took over"
+            if goal_handle.is_cancel_requested:
+                goal_handle.canceled()
+            else:
+                goal_handle.abort()
+        return response
+
+    def _apply(self, changes: dict) -> str | None:
+        restart = sorted(set(changes) & _RESTART_ONLY)
+        if restart:
+            return f"{', '.join(restart)} take effect only at start-up"
+        params = dict(self._params)
+        params.update(changes)
+        try:
+            config = GaitConfig.from_params(params)
+        except ValueError as exc:
+            return str(exc)
+        reason = self.engine.reconfigure(config, self._now())
+        if reason is None:
+            self._params = params
+        return reason
+
+    # -- outputs ----------------------------------------------------------------------
+    def _tick(self) -> None:
+        t = self._now()
+        if self._time_went_back(t):
+            return
+        period = 1.0 / self._params["control_rate"]
+        if self._last_tick is not None and t - self._last_tick > 1.5 * period:
+            self.late_ticks += 1
+        self._last_tick = t
+        busy = self.engine.busy(t)
+        rate = self._params["idle_publish_rate"]
+        if busy or self._was_busy:  # moving, or the final pose of what just ended
+            self._publish_joints(t, self.engine.sample(t))
+        elif rate > 0 and t - self._last_joint_publish >= 1.0 / rate:
+            self._publish_joints(t, self.engine.sample(t))
+        self._was_busy = busy
+        self._after_change(t)
+
+    def _after_change(self, t: float) -> None:
+        """Resolve finished action goals; publish /gait_status if anything changed."""
+        for event in self.engine.pop_events():
+            if event.kind == "started":
+                continue
+            entry = self._goals.pop((event.primitive, event.t_start), None)
+            if entry is not None and not entry[1].done():
+                entry[1].set_result(event.kind)
+        status = self.engine.status(t)
+        key = (status.mode, status.busy, status.active_primitive, status.last_command,
+               status.last_accepted, status.last_reason, status.commands_accepted,
+               status.commands_rejected)
+        if key != self._last_status_key:
+            self._last_status_key = key
+            self._publish_status(t)
+        if status.busy:
+            active = self.engine.active_trajectory()
+            entry = self._goals.get((active[0].name, active[1]))
+            if entry is not None:
+                entry[0].publish_feedback(Execute.Feedback(primitive=status.active_primitive,
+                                                           progress=float(status.progress)))
+
+    def _periodic_status(self) -> None:
+        t = self._now()
+        if self._time_went_back(t):
+            return
+        status = self._publish_status(t)
+        diag = DiagnosticArray()
+        diag.header.stamp = self._stamp(t)
+        # A refused command is the operator's business, not a fault: the level stays OK.
+        level = DiagnosticStatus.OK
+        message = f"{status.mode.label}, {'running ' + status.active_primitive if status.busy else 'idle'}"
+        if status.last_command and not status.last_accepted:
+            message += f"; last command {status.last_command} rejected: {status.last_reason}"
+        values = {"mode": status.mode.label, "busy": str(status.busy),
+                  "commands_accepted": str(status.commands_accepted),
+                  "commands_rejected": str(status.commands_rejected),
+                  "late_ticks": str(self.late_ticks)}
+        diag.status = [DiagnosticStatus(level=level, name="gait_node: gait engine", message=message,
+                                        hardware_id="morphoarms",
+                                        values=[KeyValue(key=k, value=v) for k, v in values.items()])]
+        self._diag_pub.publish(diag)
+
+    def _publish_status(self, t: float):
+        status = self.engine.status(t)
+        msg = GaitStatus(mode=int(status.mode), busy=status.busy,
+                         active_primitive=status.active_primitive, progress=float(status.progress),
+                         last_command=status.last_command, last_accepted=status.last_accepted,
+                         last_reason=status.last_reason,
+                         commands_accepted=status.commands_accepted,
+                         commands_rejected=status.commands_rejected)
+        msg.header.stamp = self._stamp(t)
+        self._status_pub.publish(msg)
+        return status
+
+    def _publish_joints(self, t: float, joints: dict[str, float]) -> None:
+        stamp = self._stamp(t)
+        msg = JointState(name=list(JOINT_NAMES), position=[joints[n] for n in JOINT_NAMES])
+        msg.header.stamp = stamp
+        self._joint_pub.publish(msg)
+        self._last_joint_publish = t
+        pose = self._sim.update(joints, t)
+        qz, qw = _quaternion_z(pose.yaw)
+        pose_msg = PoseStamped()
+        pose_msg.header.stamp = stamp
+        pose_msg.header.frame_id = self._params["frame.odom"]
+        pose_msg.pose.position.x, pose_msg.pose.position.y, pose_msg.pose.position.z = pose.x, pose.y, pose.z
+        pose_msg.pose.orientation.z, pose_msg.pose.orientation.w = qz, qw
+        self._pose_pub.publish(pose_msg)
+        odom = Odometry()
+        odom.header = pose_msg.header
+        odom.child_frame_id = self._params["frame.base"]
+        odom.pose.pose = pose_msg.pose
+        last = self._last_pose
+        if last is not None and t > last.t:
+            dt = t - last.t
+            c, s = math.cos(pose.yaw), math.sin(pose.yaw)
+            vx, vy = (pose.x - last.x) / dt, (pose.y - last.y) / dt
+            odom.twist.twist.linear.x = c * vx + s * vy
+            odom.twist.twist.linear.y = -s * vx + c * vy
+            odom.twist.twist.angular.z = math.atan2(math.sin(pose.yaw - last.yaw),
+                                                    math.cos(pose.yaw - last.yaw)) / dt
+        self._odom_pub.publish(odom)
+        self._last_pose = pose
+
+
+def main(args=None) -> int:
+    return run_node(lambda: GaitNode(), args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
