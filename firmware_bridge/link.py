@@ -224,10 +224,9 @@ class BridgeCore:
         return self.due_frames(t)
 
     def request_reboot(self, t: float) -> None:
-        """Reboot the firmware: the start-up sequence again (goals replayed afterwards)."""
-        if self.profile == "ticks":
-            self._commands.append((ticks.encode_reboot(self._next_seq()), ticks.REBOOT))
-        self._begin_startup(t, reboot_sent=self.profile == "ticks")
+        """Reboot the firmware: the start-up sequence again (goals replayed afterwards);
+        for ``ticks`` a REBOOT frame comes first (``morphogear``'s start-up begins with one)."""
+        self._begin_startup(t, reboot=self.profile == "ticks")
 
     def request_torque(self, enable: bool, t: float) -> None:
         """Queue a torque on/off frame. ValueError for ``morphogear`` off: that firmware
@@ -307,6 +306,11 @@ class BridgeCore:
         return 0.0 if self._unanswered_since is None else t - self._unanswered_since
 
     @property
+    def pending_replies(self) -> int:
+        """Frames sent and neither answered nor yet counted missing."""
+        return len(self._fifo) + len(self._outstanding)
+
+    @property
     def goals(self) -> dict[str, float]:
         return dict(self._goals)
 
@@ -316,7 +320,7 @@ class BridgeCore:
         self._base_discarded = self.stats.bytes_discarded
         self._decoder = morphogear.Decoder() if self.profile == "morphogear" else ticks.Decoder()
 
-    def _begin_startup(self, t: float, reboot_sent: bool = False) -> None:
+    def _begin_startup(self, t: float, reboot: bool = False) -> None:
         self._new_decoder()
         self._outstanding.clear()
         self._fifo.clear()
@@ -337,8 +341,11 @@ class BridgeCore:
                 due = t + index * delay
                 self._schedule.append((due, frame, frame[3]))
         else:
+            if reboot:
+                self._schedule.append((t, ticks.encode_reboot(self._next_seq()), ticks.REBOOT))
             for frame, cmd in self._ticks_startup():
                 self._schedule.append((t, frame, cmd))
+        self._awaiting_torque_on = self.profile == "ticks"
 
     def _ticks_startup(self) -> list[tuple[bytes, int]]:
         cal = self.config.ticks
@@ -458,7 +465,9 @@ class BridgeCore:
             del self._outstanding[seq]
             self.stats.replies_missing += 1
         self._acknowledged(sent, t)
-        if status.flags & ticks.FLAG_WATCHDOG_TORQUE_OFF and self.started:
+        if sent.cmd == ticks.TORQUE:
+            self._awaiting_torque_on = False
+        elif status.flags & ticks.FLAG_WATCHDOG_TORQUE_OFF and not self._awaiting_torque_on:
             # The firmware's watchdog turned torque off while we were silent: start again.
             self.stats.watchdog_trips += 1
             self._begin_startup(t)

@@ -1,0 +1,194 @@
+"""BridgeCore: the exact bytes, start-up, rate limit, latest goal wins, reply accounting."""
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from firmware_bridge import morphogear, ticks
+from firmware_bridge.joints import LimitError, stance_pose
+from firmware_bridge.link import BridgeConfig, BridgeCore
+from firmware_bridge.stm32_sim import SimConfig, SimFaults, Stm32Sim
+
+CONFIG = BridgeConfig.from_params({})
+
+
+def run(core: BridgeCore, sim: Stm32Sim, start: float, end: float, dt: float = 0.005):
+    """Drive core and simulator together from start to end; returns every frame sent."""
+    sent = []
+    t = start
+    while t < end:
+        for frame in core.due_frames(t):
+            sent.append(frame)
+            sim.receive(frame, t)
+        core.on_reply_bytes(sim.output(t), t)
+        t += dt
+    return sent
+
+
+def test_morphogear_startup_waits_then_goal():
+    core = BridgeCore("morphogear", CONFIG)
+    core.set_goals(stance_pose(), 0.0)
+    assert core.startup(0.0) == [bytes.fromhex("ffff0206f7")]
+    assert core.due_frames(0.49) == []
+    speeds = core.due_frames(0.5)
+    assert len(speeds) == 1 and speeds[0][3] == morphogear.SET_SPEEDS
+    frames = core.due_frames(1.0)
+    assert frames[0] == bytes.fromhex("ffff0205f8")
+    goal_frames = morphogear.encode_goals(stance_pose(), CONFIG.morphogear, CONFIG.limits)
+    assert frames[1:3] == goal_frames
+    assert frames[3:] == [bytes.fromhex("ffff0204f9")]  # the 1 Hz torque poll falls due too
+    assert core.started
+
+
+def test_rate_limit_and_latest_goal_wins():
+    core = BridgeCore("ticks", CONFIG)
+    core.startup(0.0)
+    goal = stance_pose()
+    sent = []
+    for step in range(10):  # 10 goals within 20 ms; write_rate 50 Hz allows one per 20 ms
+        goal = dict(goal, front_shoulder=0.01 * step)
+        core.set_goals(goal, step * 0.002)
+        sent += core.due_frames(step * 0.002)
+    goals = [f for f in sent if f[2] == ticks.GOAL]
+    assert len(goals) == 1
+    late = core.due_frames(0.025)
+    assert len(late) == 1
+    frame = ticks.Decoder().feed(late[0])[0]
+    expected_tick = CONFIG.ticks.joints["front_shoulder"].to_ticks(0.09)
+    assert ticks.goal_ticks(frame) == {1: expected_tick}  # only what changed, the latest value
+    assert core.due_frames(0.05) == []  # nothing new: no goal frame, heartbeat not yet due
+
+
+def test_rejected_goal_keeps_nothing():
+    core = BridgeCore("morphogear", CONFIG)
+    core.set_goals(stance_pose(), 0.0)
+    bad = dict(stance_pose(), front_forearm=2.0, front_shoulder=0.1)
+    with pytest.raises(LimitError, match="front_forearm"):
+        core.set_goals(bad, 0.1)
+    with pytest.raises(LimitError):
+        core.set_goals({"front_shoulder": math.inf}, 0.1)
+    assert core.stats.goals_rejected == 2
+    assert core.goals["front_shoulder"] == 0.0
+
+
+def test_partial_goals_wait_for_a_complete_mx_frame():
+    core = BridgeCore("morphogear", CONFIG)
+    core.startup(0.0)
+    core.due_frames(1.0)
+    core.set_goals({"front_shoulder": 0.1}, 1.0)
+    assert core.due_frames(1.1) == []
+    rest = {k: v for k, v in stance_pose().items() if not k.endswith("gripper") and k != "front_shoulder"}
+    core.set_goals(rest, 1.2)
+    frames = core.due_frames(1.2)
+    assert len(frames) == 1 and frames[0][3] == morphogear.SET_MX
+
+
+@pytest.mark.parametrize("profile", ["morphogear", "ticks"])
+def test_replies_are_acknowledged_and_round_trips_measured(profile):
+    core = BridgeCore(profile, CONFIG)
+    sim = Stm32Sim(profile, faults=SimFaults(delay=0.01))
+    core.set_goals(stance_pose(0.2), 0.0)
+    for frame in core.startup(0.0):
+        sim.receive(frame, 0.0)
+    run(core, sim, 0.0, 1.6)
+    stats = core.stats
+    assert stats.frames_sent >= 5
+    assert stats.replies_missing == 0
+    assert stats.frames_acknowledged == stats.frames_sent - (1 if core.silent_for(1.6) else 0)
+    assert 0.01 <= stats.last_round_trip <= 0.02
+    assert core.joint_positions  # morphogear: acknowledged goals; ticks: present positions
+
+
+@pytest.mark.parametrize("profile", ["morphogear", "ticks"])
+def test_dropped_and_corrupted_replies_are_counted(profile):
+    core = BridgeCore(profile, CONFIG)
+    sim = Stm32Sim(profile, faults=SimFaults(drop=0.3, corrupt=0.3), seed=3)
+    for frame in core.startup(0.0):
+        sim.receive(frame, 0.0)
+    pose = stance_pose()
+    t = 0.0
+    for step in range(100):
+        core.set_goals(dict(pose, front_shoulder=0.001 * (step % 50)), t)
+        run(core, sim, t, t + 0.03)
+        t += 0.03
+    run(core, sim, t, t + 0.3)
+    stats = core.stats
+    assert sim.counts.dropped > 5 and sim.counts.corrupted > 5
+    # A flipped bit fails the checksum, or breaks the header so its bytes are discarded.
+    assert stats.checksum_errors >= 1
+    assert stats.bytes_discarded >= sim.counts.corrupted
+    # Every reply the simulator dropped or corrupted is a reply missing.
+    assert stats.replies_missing + core.pending_replies >= sim.counts.dropped + sim.counts.corrupted
+    assert stats.frames_acknowledged + stats.replies_missing + core.pending_replies == stats.frames_sent
+
+
+def test_reconnect_replays_startup_and_latest_goal():
+    core = BridgeCore("ticks", CONFIG)
+    sim = Stm32Sim("ticks")
+    core.startup(0.0)
+    core.set_goals(stance_pose(), 0.0)
+    run(core, sim, 0.0, 0.1)
+    core.set_goals({"front_shoulder": 0.2}, 0.1)  # while the link is down
+    frames = core.startup(0.2)
+    cmds = [f[2] for f in frames]
+    assert cmds == [ticks.WATCHDOG, ticks.SPEEDS, ticks.TORQUE, ticks.GOAL]
+    replay = ticks.goal_ticks(ticks.Decoder().feed(frames[-1])[0])
+    assert len(replay) == 16  # the whole latest goal, not only what changed
+    assert replay[1] == CONFIG.ticks.joints["front_shoulder"].to_ticks(0.2)
+    assert core.stats.reconnects == 1
+
+
+def test_ticks_heartbeat_when_idle():
+    core = BridgeCore("ticks", CONFIG)
+    core.startup(0.0)
+    assert core.due_frames(0.05) == []
+    assert core.due_frames(0.1) == [ticks.encode_heartbeat(3)]
+
+
+def test_ticks_watchdog_torque_off_restarts_the_link():
+    core = BridgeCore("ticks", CONFIG)
+    sim = Stm32Sim("ticks", SimConfig(speed_scale=100))
+    core.set_goals(stance_pose(), 0.0)
+    for frame in core.startup(0.0):
+        sim.receive(frame, 0.0)
+    run(core, sim, 0.0, 0.5)
+    assert sim.torque_on
+    sim.step(3.0)  # the host was silent for longer than watchdog_torque_off (2 s)
+    assert not sim.torque_on
+    assert sim.flags & ticks.FLAG_WATCHDOG_TORQUE_OFF
+    run(core, sim, 3.0, 3.5)
+    assert core.stats.watchdog_trips == 1
+    assert sim.torque_on and not sim.flags
+
+
+def test_morphogear_has_no_torque_off():
+    core = BridgeCore("morphogear", CONFIG)
+    with pytest.raises(ValueError, match="no torque-off"):
+        core.request_torque(False, 0.0)
+    core.startup(0.0)
+    core.due_frames(1.0)
+    core.request_torque(True, 1.0)
+    assert core.due_frames(1.0) == [bytes.fromhex("ffff0205f8")]
+
+
+@pytest.mark.parametrize("profile", ["morphogear", "ticks"])
+def test_reboot_replays_the_startup(profile):
+    core = BridgeCore(profile, CONFIG)
+    core.startup(0.0)
+    core.due_frames(2.0)
+    core.request_reboot(2.0)
+    frames = core.due_frames(3.0)
+    reboot = morphogear.REBOOT if profile == "morphogear" else ticks.REBOOT
+    assert frames[0][2 if profile == "ticks" else 3] == reboot
+
+
+def test_same_inputs_same_bytes():
+    def session():
+        core = BridgeCore("ticks", CONFIG)
+        out = core.startup(0.0)
+        for step in range(50):
+            core.set_goals({"front_shoulder": 0.005 * step}, step * 0.01)
+            out += core.due_frames(step * 0.01)
+        return out
+    assert session() == session()
