@@ -88,8 +88,9 @@ def test_installed_node_starts_and_stops_on_sigint(colcon_workspace, node, ros_c
     env = dict(os.environ, PYTHONPATH=f"{site}:{msgs_site}", PYTHONUNBUFFERED="1",
                AMENT_PREFIX_PATH=f"{install / 'morphoarms_ros'}:{install / 'morphoarms_msgs'}:{sys.prefix}",
                MORPHOARMS_CONFIG_DIR=str(install / "morphoarms_ros/share/morphoarms_ros/config"))
-    # A serial bridge with no device must still start (it retries); keep it off real ports.
-    args = [str(exe), "--ros-args", "-p", "port:=loop://"] if node == "serial_bridge_node" else [str(exe)]
+    # Keep the bridge off real serial ports and the relay off a fixed UDP port.
+    overrides = {"serial_bridge_node": ["-p", "port:=loop://"], "mocap_relay_node": ["-p", "port:=0"]}
+    args = [str(exe), "--ros-args", *overrides.get(node, [])]
     proc = subprocess.Popen(args, env=env, cwd=tmp_path, stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True)
     observer = rclpy.create_node("colcon_observer", context=ros_context)
