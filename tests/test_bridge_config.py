@@ -1,0 +1,58 @@
+"""config/bridge.yaml holds exactly the node's declared parameters, at their defaults."""
+from __future__ import annotations
+
+import pytest
+
+from firmware_bridge.joints import DEFAULT_LIMITS
+from firmware_bridge.link import PARAMETERS, BridgeConfig, default_params
+from morphoarms_ros.config import load_node_params
+
+
+def test_yaml_keys_are_declared_and_values_are_the_defaults():
+    params = load_node_params("bridge.yaml", "serial_bridge_node")
+    defaults = default_params()
+    robot = {k for k in params if k.startswith("joint_limits.")}
+    own = {k: v for k, v in params.items() if k not in robot}
+    assert set(own) == set(defaults)
+    for name, value in own.items():
+        assert value == defaults[name], name
+    shared = load_node_params("robot.yaml", "serial_bridge_node")
+    for kind, (lo, hi) in DEFAULT_LIMITS.items():
+        assert shared[f"joint_limits.{kind}"] == pytest.approx([lo, hi])
+
+
+def test_the_node_declares_every_config_key_with_the_same_default():
+    node_module = pytest.importorskip("morphoarms_ros.nodes.serial_bridge_node")
+    declared = {spec.name: spec.default for spec in node_module.PARAMETER_SPECS}
+    params = load_node_params("bridge.yaml", "serial_bridge_node")
+    params.update(load_node_params("robot.yaml", "serial_bridge_node"))
+    assert set(params) == set(declared)
+    for name, value in params.items():
+        assert value == pytest.approx(declared[name]) if name.startswith("joint_limits.") \
+            else value == declared[name], name
+
+
+def test_numeric_parameters_have_ranges():
+    for name, default, description, bounds in PARAMETERS:
+        assert description
+        if isinstance(default, (int, float)) and not isinstance(default, bool):
+            assert bounds is not None, name
+            assert bounds[0] <= default <= bounds[1], name
+
+
+def test_bad_values_are_named():
+    with pytest.raises(ValueError, match="profile"):
+        BridgeConfig.from_params({"profile": "rs485"})
+    with pytest.raises(ValueError, match="write_rate"):
+        BridgeConfig.from_params({"write_rate": 0.0})
+    with pytest.raises(ValueError, match="slot"):
+        BridgeConfig.from_params({"morphogear.slots.front": 1})
+    with pytest.raises(ValueError, match="watchdog_hold"):
+        BridgeConfig.from_params({"ticks.watchdog_hold": 3.0})
+
+
+def test_config_reads_the_shared_limits():
+    params = load_node_params("robot.yaml", "serial_bridge_node")
+    params["joint_limits.upper_arm"] = [-1.5708, 0.5236]  # the authors' code's variant
+    config = BridgeConfig.from_params(params)
+    assert config.limits["front_upper_arm"] == (-1.5708, 0.5236)
