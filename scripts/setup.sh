@@ -6,7 +6,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 ROOT=$PWD
 VENV=$ROOT/.venv
-BUILD=$ROOT/build/morphoarms_msgs
+BUILD=$VENV/build/morphoarms_msgs
 
 die() { echo "make setup: $*" >&2; exit 1; }
 
@@ -56,8 +56,8 @@ msgs_key=$(digest morphoarms_msgs/CMakeLists.txt morphoarms_msgs/package.xml mor
 if ! stamp_ok msgs "$msgs_key"; then
   echo "==> building morphoarms_msgs with rosidl into $VENV (about 25 s)"
   rm -rf "$BUILD"
-  log=$ROOT/build/morphoarms_msgs.log
-  mkdir -p "$ROOT/build"
+  log=$VENV/build/morphoarms_msgs.log
+  mkdir -p "$VENV/build"
   if ! { cmake -S morphoarms_msgs -B "$BUILD" -DCMAKE_INSTALL_PREFIX="$VENV" -DCMAKE_PREFIX_PATH="$VENV" \
           -DPython3_EXECUTABLE="$VENV/bin/python" -DBUILD_TESTING=OFF \
         && cmake --build "$BUILD" -j "$(nproc)" \
