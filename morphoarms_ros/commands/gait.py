@@ -1,0 +1,90 @@
+"""``morphoarms gait PRIMITIVE``: a primitive's joint trajectory from rest, as JSON lines
+or a summary, with an optional picture of the joints and the simulated body path."""
+from __future__ import annotations
+
+import argparse
+import sys
+
+from morphoarms_ros.vocabulary import COMMANDS
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "gait", help="print or plot a gait primitive's joint trajectory",
+        description="Plan PRIMITIVE from the resting pose of --mode (stance, or the "
+                    "manipulation pose) with config/gait.yaml and config/robot.yaml, exactly as "
+                    "gait_node would, and print it: one JSON object per line "
+                    '{"t": seconds, "joints": {name: radians}} with --json, else a summary.',
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    parser.add_argument("primitive", choices=COMMANDS, metavar="PRIMITIVE",
+                        help="a command word: " + " ".join(COMMANDS))
+    parser.add_argument("--mode", choices=("locomotion", "manipulation"), default="locomotion",
+                        help="the mode to start from")
+    parser.add_argument("--json", action="store_true", help="print the samples as JSON lines")
+    parser.add_argument("--rate", type=float, default=50.0, help="samples per second")
+    parser.add_argument("--plot", metavar="FILE.png", help="draw joint angles and the body path")
+    parser.add_argument("--set", metavar="NAME=VALUE", action="append", default=[],
+                        help="override a gait parameter, e.g. --set step.xi_formula=paper")
+    parser.set_defaults(func=run)
+
+
+def _parse_value(text: str):
+    import yaml
+
+    return yaml.safe_load(text)
+
+
+def run(args) -> int:
+    import json
+
+    from morphoarms_ros.body_sim import simulate
+    from morphoarms_ros.gait import GaitConfig, GaitEngine
+    from morphoarms_ros.vocabulary import Mode
+
+    if not args.rate > 0:
+        print("error: --rate must be > 0", file=sys.stderr)
+        return 2
+    try:
+        config = GaitConfig.from_files()
+        if args.set:
+            params = dict(config.params)
+            for item in args.set:
+                name, sep, value = item.partition("=")
+                if not sep or name not in params:
+                    raise ValueError(f"--set {item!r}: expected NAME=VALUE with a gait parameter name")
+                params[name] = _parse_value(value)
+            config = GaitConfig(params, config.limits)
+        engine = GaitEngine(config, Mode.parse(args.mode))
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    result = engine.command(args.primitive, 0.0)
+    if not result.accepted:
+        print(f"error: {args.primitive} refused in {args.mode} mode: {result.reason}", file=sys.stderr)
+        return 1
+    active = engine.active_trajectory()
+    trajectory = active[0] if active else None
+    times = list(trajectory.times(args.rate)) if trajectory else [0.0]
+    samples = [(t, engine.sample(t)) for t in times]
+    if args.json:
+        for t, joints in samples:
+            print(json.dumps({"t": round(t, 6), "joints": joints}))
+    else:
+        motion = simulate(samples, config.geometry, config["body_sim.contact_tolerance"])
+        print(f"{args.primitive} from {args.mode}: {result.t_end - result.t_start:.3f} s, "
+              f"{len(trajectory.paths) if trajectory else 0} segments; body "
+              f"{motion.forward * 1000:+.1f} mm forward, {motion.lateral * 1000:+.1f} mm left, "
+              f"yaw {motion.yaw * 57.29577951308232:+.2f} deg, foot slip {motion.slip * 1000:.1f} mm")
+        if trajectory:
+            for t0, t1, label in trajectory.segment_labels():
+                print(f"  {t0:7.3f} .. {t1:7.3f} s  {label}")
+    if args.plot:
+        from morphoarms_ros.gait.plot import plot_trajectory
+
+        if trajectory is None:
+            print("error: nothing to plot: the primitive does nothing from this pose", file=sys.stderr)
+            return 1
+        motion = simulate(samples, config.geometry, config["body_sim.contact_tolerance"])
+        path = plot_trajectory(trajectory, motion, args.plot)
+        print(f"wrote {path}", file=sys.stderr)
+    return 0
