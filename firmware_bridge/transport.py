@@ -47,8 +47,13 @@ class Transport:
         self.bytes_written = 0
         self.bytes_read = 0
         self._wake_r, self._wake_w = os.pipe()
+        self._disposed = False
         os.set_blocking(self._wake_r, False)
         os.set_blocking(self._wake_w, False)
+
+    @property
+    def disposed(self) -> bool:
+        return self._disposed
 
     @property
     def is_open(self) -> bool:
@@ -123,6 +128,8 @@ class Transport:
 
     def wake(self) -> None:
         """Make a waiting :meth:`read` return now (from any thread)."""
+        if self._disposed:
+            return
         try:
             os.write(self._wake_w, b"\x00")
         except (BlockingIOError, OSError):
@@ -152,6 +159,9 @@ class Transport:
     def dispose(self) -> None:
         """Close the port and the wake-up pipe; the transport is unusable afterwards."""
         self.close()
+        if self._disposed:
+            return
+        self._disposed = True
         for fd in (self._wake_r, self._wake_w):
             try:
                 os.close(fd)

@@ -240,7 +240,9 @@ class SerialBridgeNode(Node):
         self._set_state(state)
 
     def close(self) -> None:
-        """Stop the I/O thread and release the port."""
+        """Stop the I/O thread and release the port (idempotent)."""
+        if self.transport.disposed:
+            return
         self._stop.set()
         self.transport.wake()
         if self._thread.is_alive():
