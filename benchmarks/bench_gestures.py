@@ -67,8 +67,9 @@ def send_datagrams(port: int, rate: int, count: int, first_frame: int, out: str)
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
         start = time.perf_counter()
         for i in range(count):
-            while time.perf_counter() < start + i / rate:
-                pass
+            delay = start + i / rate - time.perf_counter()
+            if delay > 0:
+                time.sleep(delay)  # not a busy loop: that would take one of the two cores
             frame = first_frame + i
             data = build_vicon_datagram(frame, [("left_glove", (float(frame), 0.0, 1000.0), (0.0, 0.0, 0.0)),
                                                 ("right_glove", (0.0, float(frame), 1000.0), (0.0, 0.0, 0.0))])

@@ -15,7 +15,7 @@ from geometry_msgs.msg import PoseStamped, Vector3
 from morphoarms_msgs.msg import GaitStatus, GestureCommand, HandState
 from morphoarms_msgs.srv import CalibrateNeutral
 from rclpy.node import Node
-from rclpy.qos import qos_profile_sensor_data
+from rclpy.qos import QoSProfile, qos_profile_sensor_data
 from rclpy.time import Time
 
 from morphoarms_ros import topics
@@ -26,6 +26,10 @@ from morphoarms_ros.ros_params import ParamSpec, declare_parameters, on_paramete
 from morphoarms_ros.vocabulary import Hand, Mode
 
 _DEFAULTS = default_params()
+#: Sensor-data QoS (best effort, matches reliable publishers too) with room for bursts: at
+#: a 1 kHz tracker the default depth of 5 drops samples whenever the executor stalls.
+POSE_QOS = QoSProfile(**{**{k: getattr(qos_profile_sensor_data, k) for k in
+                            ("reliability", "durability", "history")}, "depth": 50})
 PARAMETERS = tuple(ParamSpec(info.name, _DEFAULTS[info.name], info.description, info.range)
                    for info in GESTURE_PARAMETERS) + (ParamSpec("state_period", 0.05, "Period of /hand/*/state and of the lost-hand check (s).",
                (0.005, 5.0), read_only=True),)
@@ -45,8 +49,7 @@ class GestureNode(Node):
                         for hand in HANDS}
         for hand in HANDS:
             self.create_subscription(PoseStamped, topics.HAND_POSE[hand],
-                                     lambda msg, hand=hand: self._on_pose(hand, msg),
-                                     qos_profile_sensor_data)
+                                     lambda msg, hand=hand: self._on_pose(hand, msg), POSE_QOS)
         self.create_subscription(GaitStatus, topics.GAIT_STATUS, self._on_gait_status, 10)
         self.create_service(CalibrateNeutral, topics.CALIBRATE_NEUTRAL, self._on_calibrate)
         on_parameters_changed(self, self._apply)

@@ -24,6 +24,7 @@ from morphoarms_ros.node_runtime import run_node
 from morphoarms_ros.ros_params import ParamSpec, declare_parameters, on_parameters_changed
 
 _RECV_BUFFER = 65536
+_SOCKET_BUFFER = 1 << 20
 _DESCRIPTIONS = {
     "interface": ("Address to bind (127.0.0.1 by default; the Vicon-facing interface on the robot).", None),
     "port": ("Vicon UDP Object Stream port; 0 picks a free port.", (0, 65535)),
@@ -89,6 +90,8 @@ class MocapRelayNode(Node):
 
     def _bind(self, port: int, json_format: bool) -> int:
         sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        # A deeper kernel queue rides out scheduling hiccups at kHz rates (capped by rmem_max).
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, _SOCKET_BUFFER)
         try:
             sock.bind((self._params["interface"], port))
         except OSError as exc:
