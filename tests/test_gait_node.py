@@ -182,6 +182,11 @@ def test_set_mode_and_execute_action(running):
     assert feedback and feedback[-1].primitive == "gripper_open"
     assert gait.engine.sample(probe.now)["front_gripper"] == pytest.approx(1.2)
 
+    # Already open: nothing to do, the goal finishes at once instead of hanging.
+    goal = _wait_future(probe, probe.execute.send_goal_async(Execute.Goal(command="gripper_open")))
+    result = _wait_future(probe, goal.get_result_async(), seconds=3).result
+    assert result.accepted and result.finished
+
     goal = _wait_future(probe, probe.execute.send_goal_async(Execute.Goal(command="step_forward")))
     result = _wait_future(probe, goal.get_result_async()).result
     assert not result.accepted and not result.finished

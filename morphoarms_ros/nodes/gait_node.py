@@ -107,17 +107,22 @@ class GaitNode(Node):
 
     # -- inputs -----------------------------------------------------------------------
     def _on_gesture(self, msg: GestureCommand) -> None:
-        self._run(msg.command, source="gesture")
+        self._run(msg.command, "gesture")
 
-    def _run(self, word: str, source: str):
+    def _run(self, word: str, source: str, goal_handle=None):
+        """Hand ``word`` to the engine; an accepted Execute goal waits on the returned future."""
         t = self._now()
         result = self.engine.command(word, t)
+        future = None
         if result.accepted:
             self.get_logger().info(f"{source}: {word} accepted, runs until {result.t_end:.2f} s")
+            if goal_handle is not None:
+                future = Future()
+                self._goals[(word, result.t_start)] = (goal_handle, future)
         else:
             self.get_logger().warning(f"{source}: {word!r} rejected: {result.reason}")
-        self._after_change(t)
-        return result
+        self._after_change(t)  # also resolves a goal whose primitive had nothing to do
+        return result, future
 
     def _on_set_mode(self, request: SetMode.Request, response: SetMode.Response):
         t = self._now()
@@ -140,20 +145,16 @@ class GaitNode(Node):
         if active and active[0].name in ROTATE_COMMANDS:
             entry = self._goals.get((active[0].name, active[1]))
             if entry is not None and entry[0] is goal_handle:
-                self._run("cancel_rotation", source="action cancel")
+                self._run("cancel_rotation", "action cancel")
                 return CancelResponse.ACCEPT
         return CancelResponse.REJECT
 
     async def _execute(self, goal_handle):
-        word = goal_handle.request.command
-        result = self._run(word, source="action")
+        result, future = self._run(goal_handle.request.command, "action", goal_handle)
         response = Execute.Result(accepted=result.accepted, finished=False, reason=result.reason)
         if not result.accepted:
             goal_handle.abort()
             return response
-        future = Future()
-        self._goals[(word, result.t_start)] = (goal_handle, future)
-        self._after_change(self._now())  # a primitive with nothing to do ends at once
         outcome = await future
         if outcome == "finished":
             response.finished = True
