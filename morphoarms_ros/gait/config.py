@@ -2,6 +2,7 @@
 the node declares as ROS parameters, config/gait.yaml repeats, and GaitConfig reads."""
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Any, Mapping
@@ -131,7 +132,7 @@ class GaitConfig:
     def __getitem__(self, name: str) -> Any:
         return self.params[name]
 
-    @property
+    @functools.cached_property
     def geometry(self) -> LimbGeometry:
         p = self.params
         return LimbGeometry(p["geometry.body_radius"], p["geometry.shoulder_link"],

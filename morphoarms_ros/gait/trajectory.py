@@ -3,6 +3,7 @@ with a smooth time law (cubic smoothstep: zero velocity at both ends of a segmen
 from __future__ import annotations
 
 import bisect
+import functools
 import math
 from dataclasses import dataclass
 from typing import Callable, Iterator, Mapping, Sequence
@@ -49,11 +50,15 @@ class Path:
             return self.curve(s)
         return tuple(a + (b - a) * s for a, b in zip(self.start, self.end))
 
+    @functools.cached_property
+    def _curve_points(self) -> list[Vector]:
+        return [self.curve(i / CURVE_SAMPLES) for i in range(CURVE_SAMPLES + 1)]
+
     def path_speed(self) -> float:
         """max |dq/ds| over joints and s (exact for a line, sampled for a curve)."""
         if self.curve is None:
             return max(abs(b - a) for a, b in zip(self.start, self.end))
-        points = [self.curve(i / CURVE_SAMPLES) for i in range(CURVE_SAMPLES + 1)]
+        points = self._curve_points
         peak = 0.0
         for p, q in zip(points, points[1:]):
             peak = max(peak, max(abs(b - a) for a, b in zip(p, q)) * CURVE_SAMPLES)
@@ -62,11 +67,11 @@ class Path:
     def check(self, limits: JointLimits) -> None:
         """Raise LimitError if any point of the path leaves the limits (a line is inside
         if its ends are; a curve is checked at its samples)."""
-        points = ([self.start, self.end] if self.curve is None else
-                  [self.curve(i / CURVE_SAMPLES) for i in range(CURVE_SAMPLES + 1)])
-        for point in points:
-            for name, value in zip(JOINT_NAMES, point):
-                limits.check(name, value)
+        points = [self.start, self.end] if self.curve is None else self._curve_points
+        for index, name in enumerate(JOINT_NAMES):
+            values = [point[index] for point in points]
+            limits.check(name, min(values))
+            limits.check(name, max(values))
 
     def is_still(self) -> bool:
         return self.curve is None and self.path_speed() < 1e-12
