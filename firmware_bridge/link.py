@@ -193,6 +193,8 @@ class BridgeCore:
         self.stats = BridgeStats()
         self.joint_positions: dict[str, float] = {}
         self.joint_efforts: dict[str, float] = {}
+        #: (command byte, time sent, time acknowledged) of the latest acknowledged frames.
+        self.recent_acks: deque[tuple[int, float, float]] = deque(maxlen=256)
         #: Increments whenever joint_positions / joint_efforts change.
         self.joint_state_version = 0
         self.firmware_flags = 0
@@ -426,6 +428,7 @@ class BridgeCore:
     def _acknowledged(self, sent: _Sent, t: float) -> None:
         self.stats.frames_acknowledged += 1
         self.stats.last_round_trip = t - sent.t
+        self.recent_acks.append((sent.cmd, sent.t, t))
         self._unanswered_since = None if self._nothing_pending() else self._oldest_pending()
 
     def _nothing_pending(self) -> bool:

@@ -1,8 +1,8 @@
 """Profile ``ticks``: our protocol for a new STM32 firmware (specified in docs/protocol.md).
 
-Frame: ``A5 5A CMD SEQ LEN PAYLOAD[LEN] CRC_L CRC_H``. CRC-16/BUYPASS (the Dynamixel
-Protocol 2.0 CRC: polynomial 0x8005, initial 0, not reflected, no final xor) over CMD
-through the payload, low byte first. SEQ is a wrapping uint8 the host increments per
+Frame: ``A5 5A CMD SEQ LEN PAYLOAD[LEN] CRC_L CRC_H``. CRC-16/CCITT-FALSE (polynomial
+0x1021, initial 0xFFFF, not reflected, no final xor) over CMD through the payload, low
+byte first. SEQ is a wrapping uint8 the host increments per
 frame; a reply carries the SEQ of the frame it answers. Integers are little-endian.
 
 Host -> STM32: GOAL (mask u16, then one u16 tick per set bit, servo id = bit + 1),
@@ -12,6 +12,7 @@ u8, 16 x u16 present position, 16 x u8 Dynamixel error byte) in answer to every 
 """
 from __future__ import annotations
 
+import binascii
 import struct
 from dataclasses import dataclass
 from typing import Mapping, Sequence
@@ -42,25 +43,10 @@ OVERHEAD = 7
 MAX_FRAME = OVERHEAD + 2 + 2 * SERVOS + SERVOS
 
 
-def _crc_table() -> list[int]:
-    table = []
-    for byte in range(256):
-        crc = byte << 8
-        for _ in range(8):
-            crc = ((crc << 1) ^ 0x8005) if crc & 0x8000 else (crc << 1)
-        table.append(crc & 0xFFFF)
-    return table
-
-
-_TABLE = _crc_table()
-
-
-def crc16(data: bytes, crc: int = 0) -> int:
-    """CRC-16/BUYPASS: poly 0x8005, init 0, not reflected; crc16(b"123456789") == 0xFEE8."""
-    table = _TABLE
-    for byte in data:
-        crc = ((crc << 8) & 0xFFFF) ^ table[((crc >> 8) ^ byte) & 0xFF]
-    return crc
+def crc16(data: bytes, crc: int = 0xFFFF) -> int:
+    """CRC-16/CCITT-FALSE: poly 0x1021, init 0xFFFF, not reflected, no final xor;
+    crc16(b"123456789") == 0x29B1. (binascii's C implementation of the same CRC.)"""
+    return binascii.crc_hqx(data, crc)
 
 
 def _masked_length(payload: bytes | bytearray, per_servo: int) -> int | None:

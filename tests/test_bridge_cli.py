@@ -26,7 +26,7 @@ def test_encode_morphogear_prints_mx_then_ax(capsys):
 def test_encode_ticks(capsys):
     assert main(["frames", "encode", "--profile", "ticks", "--seq", "3", "--joints", STANCE_JSON]) == 0
     assert capsys.readouterr().out.split() == [
-        "a55a100322ffff0008ab06550500020008ab06550500020008ab06550500020008ab0655050002be5b"]
+        "a55a100322ffff0008ab06550500020008ab06550500020008ab06550500020008ab0655050002aea9"]
 
 
 @pytest.mark.parametrize("profile", ["morphogear", "ticks"])
@@ -52,9 +52,9 @@ def test_decode(capsys):
                  "ffff1a01f6009700f000e4009600ce00e4009300f000ee009400f7003f"]) == 0
     out = capsys.readouterr().out
     assert "set_mx" in out and "front_upper_arm -30 deg" in out
-    assert main(["frames", "decode", "--profile", "ticks", "a55a 1100 0054 01"]) == 0
+    assert main(["frames", "decode", "--profile", "ticks", "a55a 1100 00cf b8"]) == 0
     assert "heartbeat seq 0" in capsys.readouterr().out
-    assert main(["frames", "decode", "--profile", "ticks", "a55a11000054ff"]) == 1
+    assert main(["frames", "decode", "--profile", "ticks", "a55a110000cfb9"]) == 1
     assert "1 checksum errors" in capsys.readouterr().out
 
 

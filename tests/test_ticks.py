@@ -14,19 +14,20 @@ DOC = Path(__file__).resolve().parent.parent / "docs" / "protocol.md"
 
 
 def bitwise_crc16(data: bytes) -> int:
-    """CRC-16/BUYPASS computed bit by bit, independently of the table in ticks.py."""
-    crc = 0
+    """CRC-16/CCITT-FALSE computed bit by bit, as a firmware without a table would."""
+    crc = 0xFFFF
     for byte in data:
         crc ^= byte << 8
         for _ in range(8):
-            crc = ((crc << 1) ^ 0x8005) & 0xFFFF if crc & 0x8000 else (crc << 1) & 0xFFFF
+            crc = ((crc << 1) ^ 0x1021) & 0xFFFF if crc & 0x8000 else (crc << 1) & 0xFFFF
     return crc
 
 
-def test_crc_is_the_dynamixel_crc16():
-    assert ticks.crc16(b"123456789") == 0xFEE8  # the catalogued check value of CRC-16/BUYPASS
-    assert ticks._TABLE[:3] == [0x0000, 0x8005, 0x800F]  # as in the ROBOTIS table
-    for data in (b"", b"\x00", b"\x10\x03\x22\xff\xff", bytes(range(256))):
+def test_crc_is_crc16_ccitt_false():
+    assert ticks.crc16(b"123456789") == 0x29B1  # the catalogued check value
+    assert bitwise_crc16(b"123456789") == 0x29B1
+    assert ticks.crc16(b"") == 0xFFFF
+    for data in (b"\x00", b"\x10\x03\x22\xff\xff", bytes(range(256))):
         assert ticks.crc16(data) == bitwise_crc16(data)
 
 
@@ -34,22 +35,22 @@ STANCE_TICKS = BridgeConfig.from_params({}).ticks.goal_ticks(stance_pose())
 
 #: name -> (frame bytes from the encoder, expected hex). The same table is in docs/protocol.md.
 VECTORS = {
-    "heartbeat seq 0": (ticks.encode_heartbeat(0), "a55a1100005401"),
-    "torque on seq 1": (ticks.encode_torque(True, 1), "a55a12010101146e"),
-    "torque off seq 42": (ticks.encode_torque(False, 42), "a55a122a01000dec"),
-    "watchdog 300/2000 ms seq 2": (ticks.encode_watchdog(0.3, 2.0, 2), "a55a1502042c01d007b5f5"),
+    "heartbeat seq 0": (ticks.encode_heartbeat(0), "a55a110000cfb8"),
+    "torque on seq 1": (ticks.encode_torque(True, 1), "a55a120101012f66"),
+    "torque off seq 42": (ticks.encode_torque(False, 42), "a55a122a01003900"),
+    "watchdog 300/2000 ms seq 2": (ticks.encode_watchdog(0.3, 2.0, 2), "a55a1502042c01d007d897"),
     "goal stance seq 3": (ticks.encode_goal(STANCE_TICKS, 3),
                           "a55a100322ffff0008ab06550500020008ab06550500020008ab0655050002"
-                          "0008ab0655050002be5b"),
-    "goal id 5 = 2048 seq 4": (ticks.encode_goal({5: 2048}, 4), "a55a10040410000008d330"),
-    "reboot seq 7": (ticks.encode_reboot(7), "a55a1307007c13"),
+                          "0008ab0655050002aea9"),
+    "goal id 5 = 2048 seq 4": (ticks.encode_goal({5: 2048}, 4), "a55a10040410000008bdd3"),
+    "reboot seq 7": (ticks.encode_reboot(7), "a55a130700384f"),
     "speeds seq 5": (ticks.encode_speeds({i: 0 if i % 4 == 0 else 120 for i in range(1, 17)}, 5),
                      "a55a140522ffff78007800780000007800780078000000780078007800000078007800"
-                     "780000004d09"),
+                     "78000000e74b"),
     "status ack 3": (ticks.encode_status(3, 0x01, 0, [2048] * 12 + [512] * 4, [0] * 16),
-                     "a55a8003320100" + "0008" * 12 + "0002" * 4 + "00" * 16 + "b8a2"),
+                     "a55a8003320100" + "0008" * 12 + "0002" * 4 + "00" * 16 + "9b05"),
     "status ack 255 errors": (ticks.encode_status(0xFF, 0x07, 2, [2048] * 16, [0, 2] + [0] * 14),
-                              "a55a80ff320702" + "0008" * 16 + "0002" + "00" * 14 + "7e8a"),
+                              "a55a80ff320702" + "0008" * 16 + "0002" + "00" * 14 + "b75d"),
 }
 
 
