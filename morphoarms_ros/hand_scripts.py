@@ -130,10 +130,12 @@ def gesture_trajectory(gestures: Sequence[ScriptedGesture | tuple], rate: float 
 # ------------------------------------------------------------------------ scripts
 
 def _idle(rate: float) -> list[HandFrame]:
+    """Both hands resting at neutral with a little noise for 5 s (nothing should fire)."""
     return gesture_trajectory([], rate=rate, duration=5.0, noise=0.003)
 
 
 def _walk(rate: float) -> list[HandFrame]:
+    """Locomotion: steps in all four directions and rotations left and right."""
     return gesture_trajectory([
         (1.5, "right", "step_forward"), (3.0, "right", "step_left"),
         (4.5, "left", "rotate_left"), (6.0, "right", "step_backward"),

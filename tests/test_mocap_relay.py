@@ -4,6 +4,7 @@ from __future__ import annotations
 import math
 import signal
 import socket
+import time
 
 import pytest
 
@@ -181,3 +182,35 @@ def test_relay_port_in_use_is_a_clear_error(ros_context):
                 Parameter("port", value=busy.getsockname()[1])])
     finally:
         busy.close()
+
+
+def test_pipeline_mocap_sim_to_gesture_commands(ros_context):
+    """mocap-sim's walk script -> relay (frame stamps, so playing 4x faster keeps the script's
+    timing) -> gesture_node (automatic calibration) -> exactly the scripted commands."""
+    from morphoarms_msgs.msg import GestureCommand
+
+    from morphoarms_ros.commands.mocap_sim import send_frames
+    from morphoarms_ros.hand_scripts import SCRIPTS
+    from morphoarms_ros.mocap import OperatorFrame
+    from morphoarms_ros.nodes.gesture_node import GestureNode
+
+    relay = MocapRelayNode(context=ros_context, parameter_overrides=[
+        Parameter("port", value=0), Parameter("stamp_source", value="frame"),
+        Parameter("frame_rate", value=100.0)])
+    gestures = GestureNode(context=ros_context)
+    listener = rclpy.create_node("test_commands", context=ros_context)
+    commands = []
+    listener.create_subscription(GestureCommand, topics.GESTURE_COMMANDS, commands.append, 50)
+    try:
+        with spinning(ros_context, relay, gestures, listener):
+            assert wait_for(lambda: relay.pose_publisher("right").get_subscription_count() > 0
+                            and gestures.count_subscribers(topics.GESTURE_COMMANDS) > 0)
+            send_frames(SCRIPTS["walk"](100.0), "127.0.0.1", relay.vicon_port,
+                        {"left": "left_glove", "right": "right_glove"}, OperatorFrame(), speed=4.0)
+            assert wait_for(lambda: len(commands) >= 6, timeout=5)
+            time.sleep(0.2)
+    finally:
+        relay.close()
+    assert [(c.hand, c.command) for c in commands] == [
+        (1, "step_forward"), (1, "step_left"), (0, "rotate_left"), (1, "step_backward"),
+        (1, "step_right"), (0, "rotate_right")]

@@ -11,7 +11,7 @@ def register(subparsers) -> None:
         description="Send a scripted or recorded hand trajectory to a port as Vicon Tracker "
                     "UDP Object Stream datagrams (or JSON lines), paced in real time. Only to "
                     "loopback unless --allow-remote.")
-    parser.add_argument("--port", type=int, required=True, help="destination UDP port")
+    parser.add_argument("--port", type=int, help="destination UDP port (required to send)")
     parser.add_argument("--host", default="127.0.0.1", help="destination address (default 127.0.0.1)")
     parser.add_argument("--allow-remote", action="store_true",
                         help="allow a destination that is not a loopback address")
@@ -37,9 +37,12 @@ def run(args: argparse.Namespace) -> int:
 
     if args.list_scripts:
         for name, build in hand_scripts.SCRIPTS.items():
-            print(f"{name}: {(build.__doc__ or '').strip().splitlines()[0] if build.__doc__ else ''}")
+            summary = (build.__doc__ or "").strip().split("\n")[0]
+            print(f"{name}{': ' + summary if summary else ''}")
         return 0
     try:
+        if args.port is None:
+            raise ValueError("--port is required")
         check_destination(args.host, args.port, args.allow_remote)
         if not (0 < args.rate <= 10000):
             raise ValueError(f"--rate must be in (0, 10000], not {args.rate}")
