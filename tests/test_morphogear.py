@@ -2,7 +2,9 @@
 from __future__ import annotations
 
 import math
+import re
 import struct
+from pathlib import Path
 
 import pytest
 
@@ -124,3 +126,26 @@ def test_angles_from_mx_inverts_the_mapping():
     back = CAL.angles_from_mx(values)
     for name, angle in back.items():
         assert angle == pytest.approx(goals[name], abs=math.radians(0.5))
+
+
+DOC_VECTORS = {
+    "reboot": (mg.encode_frame(mg.REBOOT), "ffff0206f7"),
+    "torque enable": (mg.encode_frame(mg.TORQUE_ENABLE), "ffff0205f8"),
+    "read torques": (mg.encode_frame(mg.READ_TORQUES), "ffff0204f9"),
+    "speeds": (mg.encode_speeds([120] * 12 + [0] * 4),
+               "ffff2203" + "7800" * 12 + "0000" * 4 + "3a"),
+    "stance": (mg.encode_goals(stance_pose(), CAL, LIMITS)[0],
+               "ffff1a01f6009700f000e4009600ce00e4009300f000ee009400f7003f"),
+    "grippers": (mg.encode_goals(stance_pose(), CAL, LIMITS)[1], "ffff0a0296009600960096009b"),
+    "ack": (mg.reply_ack(mg.SET_MX), "ffff0201fc"),
+    "torque reply": (mg.torque_reply([0, 100, 0, 0, -5] + [0] * 11),
+                     "ffff2204" + "0000" + "6400" + "0000" * 2 + "fbff" + "0000" * 11 + "7b"),
+}
+
+
+@pytest.mark.parametrize("name", list(DOC_VECTORS))
+def test_doc_vector(name):
+    frame, expected = DOC_VECTORS[name]
+    assert frame.hex() == expected
+    text = re.sub(r"\s+", "", (Path(__file__).resolve().parent.parent / "docs" / "protocol.md").read_text())
+    assert expected in text
