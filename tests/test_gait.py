@@ -2,6 +2,8 @@
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 
 import pytest
 
@@ -94,7 +96,6 @@ def test_step_sequence(word, leading):
     opposite = {"front": "back", "back": "front", "left": "right", "right": "left"}[leading]
     side = [l for l in LIMBS if l not in (leading, opposite)]
     extreme = config["step.sweep_angle"]
-    points = [trajectory.sample(t) for _, t in enumerate(trajectory.times(200))]
     labels = trajectory.segment_labels()
     sweep = [(a, b) for a, b, label in labels if label == "sweep"]
     assert len(sweep) == 1
@@ -110,16 +111,13 @@ def test_step_sequence(word, leading):
         shoulder = forward_kinematics(limb, (0, STANCE["upper_arm"], STANCE["forearm"]), config.geometry)
         ahead = (foot.x - shoulder.x) * lead_axis.x + (foot.y - shoulder.y) * lead_axis.y
         assert ahead > 0
-    lifted_in_sweep = False
     for i in range(1, 20):
         pose = trajectory.sample(t0 + (t1 - t0) * i / 20)
         for limb in side:  # forearm vertical, body lifted (upper arm lower than in stance)
             assert pose[f"{limb}_upper_arm"] + pose[f"{limb}_forearm"] == pytest.approx(-math.pi / 2)
             assert pose[f"{limb}_upper_arm"] < STANCE["upper_arm"] - 1e-4
         for limb in (leading, opposite):
-            lifted_in_sweep = True
             assert pose[f"{limb}_upper_arm"] > STANCE["upper_arm"]
-    assert lifted_in_sweep
     # Outside the sweep at most one limb is off the ground at a time.
     for t in trajectory.times(100):
         if t0 <= t <= t1:
@@ -127,7 +125,7 @@ def test_step_sequence(word, leading):
         pose = trajectory.sample(t)
         raised = [l for l in side if pose[f"{l}_upper_arm"] > STANCE["upper_arm"] + 1e-6]
         assert len(raised) <= 1
-    assert points[-1] == pytest.approx(stance_pose())
+    assert trajectory.sample(trajectory.duration) == pytest.approx(stance_pose())
 
 
 @pytest.mark.parametrize("word, sign", [("rotate_left", -1.0), ("rotate_right", 1.0)])
@@ -360,3 +358,9 @@ def test_a_configuration_outside_the_joint_limits_is_refused():
     assert engine.reconfigure(CONFIG.with_changes(time_scale=2.0), 0.0) is None
     engine.command("step_left", 0.0)
     assert "while a primitive runs" in engine.reconfigure(CONFIG, 1.0)
+
+
+def test_the_core_modules_do_not_import_rclpy():
+    code = ("import sys, morphoarms_ros.gait, morphoarms_ros.kinematics, morphoarms_ros.body_sim, "
+            "morphoarms_ros.commands.gait; sys.exit('rclpy' in sys.modules)")
+    assert subprocess.run([sys.executable, "-c", code]).returncode == 0

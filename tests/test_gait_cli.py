@@ -8,7 +8,6 @@ import pytest
 from firmware_bridge.joints import JOINT_NAMES, stance_pose
 from morphoarms_ros.cli import main
 from morphoarms_ros.gait import GaitConfig, GaitEngine
-from morphoarms_ros.vocabulary import Mode
 
 
 def json_lines(capsys, *argv):

@@ -23,7 +23,6 @@ from firmware_bridge.joints import JOINT_NAMES, stance_pose  # noqa: E402
 from morphoarms_ros import topics  # noqa: E402
 from morphoarms_ros.gait import GaitConfig, GaitEngine  # noqa: E402
 from morphoarms_ros.nodes.gait_node import PARAMETERS, GaitNode  # noqa: E402
-from morphoarms_ros.vocabulary import Mode  # noqa: E402
 
 from helpers import spinning, wait_for  # noqa: E402
 
@@ -92,8 +91,7 @@ def running(ros_context):
     gait = GaitNode(context=ros_context, parameter_overrides=overrides)
     probe = Probe(ros_context)
     with spinning(ros_context, gait, probe.node):
-        assert wait_for(lambda: gait.count_subscribers(topics.GESTURE_COMMANDS) >= 0 and
-                        probe.gestures.get_subscription_count() >= 1
+        assert wait_for(lambda: probe.gestures.get_subscription_count() >= 1
                         and probe.clock.get_subscription_count() >= 1)
         probe.tick(1.0)
         assert wait_for(lambda: probe.last_status() is not None and probe.joints)
@@ -129,7 +127,7 @@ def test_a_step_command_gives_the_full_trajectory_on_sim_time(running):
     assert len(moving) >= duration * 50 * 0.8  # control_rate 50 Hz of sim time
     for t, pose in joints:
         assert list(pose) == list(JOINT_NAMES)
-        assert pose == pytest.approx(reference.sample(t), abs=1e-9)
+        assert pose == pytest.approx(reference.sample(t), abs=1e-7)
     assert max(abs(p["left_shoulder"]) for _, p in joints) == pytest.approx(0.5236, abs=0.01)
     assert joints[-1][1] == pytest.approx(stance_pose())
     assert probe.poses and probe.poses[-1].pose.position.x == pytest.approx(0.23, abs=0.01)

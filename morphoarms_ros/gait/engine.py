@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Mapping
 
-from firmware_bridge.joints import JOINT_NAMES, LimitError, stance_pose
+from firmware_bridge.joints import JOINT_NAMES, LIMBS, LimitError, stance_pose
 from morphoarms_ros.gait import primitives
 from morphoarms_ros.gait.config import GaitConfig
 from morphoarms_ros.gait.trajectory import PlanError, Trajectory
@@ -86,12 +86,14 @@ def validate_config(config: GaitConfig) -> None:
     try:
         for mode in (Mode.LOCOMOTION, Mode.MANIPULATION):
             config.limits.check_all(start_pose(config, mode))
-        for limb in ("front",):
-            config.limits.check(f"{limb}_upper_arm", config["lift.upper_arm"])
-            config.limits.check(f"{limb}_forearm", config["lift.forearm"])
-            config.limits.check(f"{limb}_gripper", config["gripper.open"])
-            config.limits.check(f"{limb}_shoulder", config["step.sweep_angle"])
-            config.limits.check(f"{limb}_shoulder", config["rotation.angle"])
+        limb = primitives.MANIPULATOR_LIMB
+        config.limits.check(f"{limb}_upper_arm", config["lift.upper_arm"])
+        config.limits.check(f"{limb}_forearm", config["lift.forearm"])
+        config.limits.check(f"{limb}_gripper", config["gripper.open"])
+        for limb in LIMBS:  # every limb's shoulder reaches both extremes in a step or a turn
+            for angle in (config["step.sweep_angle"], config["rotation.angle"]):
+                config.limits.check(f"{limb}_shoulder", angle)
+                config.limits.check(f"{limb}_shoulder", -angle)
     except LimitError as exc:
         raise ValueError(f"gait configuration outside the joint limits: {exc}") from None
 

@@ -13,7 +13,7 @@ from typing import Callable, Mapping
 from firmware_bridge.joints import LIMBS, STANCE, joint_name
 from morphoarms_ros.gait.config import GaitConfig
 from morphoarms_ros.gait.trajectory import Path, PlanError, Trajectory, Vector, timed, to_vector
-from morphoarms_ros.kinematics import (LIMB_DIRECTIONS, IKError, LimbAngles, forward_kinematics,
+from morphoarms_ros.kinematics import (LIMB_DIRECTIONS, IKError, forward_kinematics,
                                        inverse_kinematics, lift_compensation, limb_angles,
                                        straight_line_compensation, theta_tilde)
 
@@ -224,6 +224,3 @@ def plan_gripper(config: GaitConfig, word: str, start: Mapping[str, float]) -> T
     b.move({_j(MANIPULATOR_LIMB, "gripper"): angle}, word)
     return b.trajectory(word, config.duration("gripper"))
 
-
-def gripper_tip(config: GaitConfig, pose: Mapping[str, float]) -> LimbAngles:
-    return forward_kinematics(MANIPULATOR_LIMB, limb_angles(pose, MANIPULATOR_LIMB), config.geometry)

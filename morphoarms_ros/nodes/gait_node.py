@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 import sys
 
+from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
 from morphoarms_msgs.action import Execute
@@ -84,11 +85,10 @@ class GaitNode(Node):
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
-    def _stamp(self, t: float):
-        from builtin_interfaces.msg import Time as TimeMsg
-
-        sec = math.floor(t)
-        return TimeMsg(sec=int(sec), nanosec=int(round((t - sec) * 1e9)) % 1_000_000_000)
+    @staticmethod
+    def _stamp(t: float) -> TimeMsg:
+        sec, nanosec = divmod(int(round(t * 1e9)), 1_000_000_000)
+        return TimeMsg(sec=sec, nanosec=nanosec)
 
     def _time_went_back(self, t: float) -> bool:
         """True (and the tick skipped) while ROS time is behind the engine's time: a
