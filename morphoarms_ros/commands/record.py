@@ -1,0 +1,80 @@
+"""``morphoarms record OUT``: record the session topics into a rosbag2 bag."""
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "record", help="record the pipeline's session topics into a rosbag2 bag",
+        description="Record the session topics (hand poses, gesture commands, gait status, "
+                    "joint commands and states, body pose, bridge status) into a rosbag2 "
+                    "bag with the morphoarms_msgs definitions stored. Ctrl-C stops and "
+                    "closes the bag. On the Pi, the same with rosbag2: "
+                    "`ros2 bag record -s mcap -o OUT <topics>` (see docs/sessions.md).",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    parser.add_argument("out", metavar="OUT", help="folder of the new bag (must not exist)")
+    parser.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap")
+    parser.add_argument("--duration", type=float, default=0.0,
+                        help="stop after this many seconds (0: until Ctrl-C)")
+    parser.add_argument("--print-ros2-line", action="store_true",
+                        help="print the equivalent `ros2 bag record` line and exit")
+    parser.add_argument("--ros-args", dest="ros_args", nargs=argparse.REMAINDER, default=[],
+                        help="ROS arguments (e.g. -p use_sim_time:=true, -r remappings)")
+    parser.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from pathlib import Path
+
+    from morphoarms_ros.session.recorder import ros2_bag_record_line
+
+    if args.print_ros2_line:
+        print(ros2_bag_record_line(args.out, args.storage))
+        return 0
+    if Path(args.out).exists():
+        print(f"error: {args.out} exists already; choose a new folder for the bag", file=sys.stderr)
+        return 2
+    if args.duration < 0:
+        print("error: --duration must be >= 0", file=sys.stderr)
+        return 2
+
+    import signal
+    import time
+
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+
+    from morphoarms_ros.node_runtime import _raise_keyboard_interrupt
+    from morphoarms_ros.session.bags import BagError
+    from morphoarms_ros.session.recorder import SessionRecorder
+
+    from rclpy.signals import SignalHandlerOptions
+
+    # Python's own Ctrl-C handling, so the context is still valid while the bag closes.
+    rclpy.init(args=["morphoarms_record", "--ros-args", *args.ros_args] if args.ros_args else None,
+               signal_handler_options=SignalHandlerOptions.NO)
+    signal.signal(signal.SIGINT, signal.default_int_handler)  # even if started in background
+    signal.signal(signal.SIGTERM, _raise_keyboard_interrupt)  # stop as Ctrl-C does
+    executor = SingleThreadedExecutor()
+    recorder = None
+    try:
+        recorder = SessionRecorder(args.out, args.storage)
+        executor.add_node(recorder)
+        deadline = time.monotonic() + args.duration if args.duration else None
+        while rclpy.ok() and (deadline is None or time.monotonic() < deadline):
+            executor.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except BagError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    finally:
+        executor.shutdown()
+        if recorder is not None:
+            recorder.close()
+            print(f"recorded {recorder.recorded()} messages into {args.out}")
+            recorder.destroy_node()
+        rclpy.try_shutdown()
+    return 0
