@@ -16,7 +16,8 @@ class Frame:
 @dataclass
 class DecoderCounts:
     """What a decoder threw away: bytes outside any valid frame, and candidate frames
-    whose header looked right but whose checksum / CRC did not match."""
+    whose header looked right but whose checksum / CRC (or, for ticks, payload check)
+    failed. ``frames`` counts the valid frames returned."""
 
     checksum_errors: int = 0
     bytes_discarded: int = 0

@@ -8,6 +8,7 @@ import time
 import pytest
 
 from firmware_bridge import ticks
+from firmware_bridge.stm32_sim import PtySimulator, Stm32Sim
 from firmware_bridge.joints import stance_pose
 from firmware_bridge.transport import Transport
 from helpers import console_script, process, wait_for
@@ -75,18 +76,44 @@ def test_stm32_sim_command_serves_a_pty(tmp_path):
     assert "received 1 frames" in proc.stdout.read()
 
 
+def read_until(proc, text: str, timeout: float = 20.0) -> list[str]:
+    deadline = time.monotonic() + timeout
+    lines = []
+    while time.monotonic() < deadline:
+        line = proc.stdout.readline()
+        lines.append(line)
+        if text in line or not line:
+            break
+    return lines
+
+
 def test_node_console_script_stops_cleanly_on_ctrl_c(tmp_path):
     args = [console_script("serial_bridge_node"), "--ros-args", "-p",
             f"port:={tmp_path / 'nothing'}"]
     with process(args) as proc:
-        deadline = time.monotonic() + 20
-        lines = []
-        while time.monotonic() < deadline:
-            line = proc.stdout.readline()
-            lines.append(line)
-            if "retrying" in line or not line:
-                break
+        lines = read_until(proc, "retrying")
         assert any("cannot open" in line for line in lines), lines
         proc.send_signal(signal.SIGINT)
         assert proc.wait(timeout=10) == 0
     assert "Traceback" not in proc.stdout.read()
+
+
+def test_connected_node_releases_the_port_on_ctrl_c(tmp_path):
+    link = str(tmp_path / "ttyMORPHO")
+    with PtySimulator(Stm32Sim("ticks"), link=link) as runner:
+        args = [console_script("serial_bridge_node"), "--ros-args", "-p", "profile:=ticks",
+                "-p", f"port:={link}"]
+        with process(args) as proc:
+            lines = read_until(proc, "link connected")
+            assert any("link connected" in line for line in lines), lines
+            assert wait_for(lambda: runner.sim.counts.received >= 4, 5)
+            proc.send_signal(signal.SIGINT)
+            assert proc.wait(timeout=10) == 0
+        output = proc.stdout.read()
+        assert "Traceback" not in output, output
+        # The port is free again: another client opens it and is answered.
+        received = runner.sim.counts.received
+        with Transport(link, timeout=0.1) as transport:
+            transport.open()
+            transport.write(ticks.encode_heartbeat(1))
+            assert wait_for(lambda: runner.sim.counts.received > received, 5)

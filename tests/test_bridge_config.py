@@ -56,3 +56,13 @@ def test_config_reads_the_shared_limits():
     params["joint_limits.upper_arm"] = [-1.5708, 0.5236]  # the authors' code's variant
     config = BridgeConfig.from_params(params)
     assert config.limits["front_upper_arm"] == (-1.5708, 0.5236)
+
+
+def test_bridge_modules_do_not_import_rclpy():
+    import subprocess
+    import sys
+
+    code = ("import sys, firmware_bridge.link, firmware_bridge.stm32_sim, firmware_bridge.transport, "
+            "morphoarms_ros.commands.frames, morphoarms_ros.commands.stm32_sim; "
+            "assert 'rclpy' not in sys.modules")
+    subprocess.run([sys.executable, "-c", code], check=True)

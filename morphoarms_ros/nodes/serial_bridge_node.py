@@ -171,39 +171,49 @@ class SerialBridgeNode(Node):
     def _io_loop(self) -> None:
         next_attempt = 0.0
         while not self._stop.is_set():
-            now = time.monotonic()
-            if not self.transport.is_open:
-                if now < next_attempt:
-                    self._stop.wait(min(0.05, next_attempt - now))
-                    continue
-                if not self._connect():
-                    next_attempt = time.monotonic() + self._backoff.next_delay()
-                continue
             try:
-                data = self.transport.read()
-                now = time.monotonic()
-                with self._lock:
-                    if data:
-                        self.core.on_reply_bytes(data, now)
-                    out = self.core.due_frames(now)
-                    silent = self.core.silent_for(now)
-                for frame in out:
-                    self.transport.write(frame)
-                self._publish_joint_states()
-                self._update_state(silent)
-                limit = self.config["stale_reconnect"]
-                if limit and silent > limit:
-                    self.get_logger().warning(f"no reply for {silent:.1f} s: reopening the port")
-                    self.transport.close()
-                    self._set_state(BridgeStatus.DISCONNECTED)
-                    next_attempt = time.monotonic() + self._backoff.next_delay()
+                next_attempt = self._io_turn(next_attempt)
             except TransportError as exc:
                 self._last_error = str(exc)
                 self.get_logger().warning(f"link lost: {exc}")
                 self.transport.close()
                 self._set_state(BridgeStatus.DISCONNECTED)
                 next_attempt = time.monotonic() + self._backoff.next_delay()
+            except Exception as exc:  # noqa: BLE001 - the link must outlive any one bug
+                if self._stop.is_set() or not self.context.ok():
+                    break
+                self.get_logger().error(f"I/O thread: {type(exc).__name__}: {exc}",
+                                        throttle_duration_sec=1.0)
+                self._stop.wait(0.05)
         self.transport.close()
+
+    def _io_turn(self, next_attempt: float) -> float:
+        """One turn of the I/O thread; returns when the next connection attempt is due."""
+        now = time.monotonic()
+        if not self.transport.is_open:
+            if now < next_attempt:
+                self._stop.wait(min(0.05, next_attempt - now))
+            elif not self._connect():
+                next_attempt = time.monotonic() + self._backoff.next_delay()
+            return next_attempt
+        data = self.transport.read()
+        now = time.monotonic()
+        with self._lock:
+            if data:
+                self.core.on_reply_bytes(data, now)
+            out = self.core.due_frames(now)
+            silent = self.core.silent_for(now)
+        for frame in out:
+            self.transport.write(frame)
+        self._publish_joint_states()
+        self._update_state(silent)
+        limit = self.config["stale_reconnect"]
+        if limit and silent > limit:
+            self.get_logger().warning(f"no reply for {silent:.1f} s: reopening the port")
+            self.transport.close()
+            self._set_state(BridgeStatus.DISCONNECTED)
+            next_attempt = time.monotonic() + self._backoff.next_delay()
+        return next_attempt
 
     def _connect(self) -> bool:
         try:
