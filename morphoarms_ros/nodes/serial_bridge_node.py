@@ -203,8 +203,8 @@ class SerialBridgeNode(Node):
                 self.core.on_reply_bytes(data, now)
             out = self.core.due_frames(now)
             silent = self.core.silent_for(now)
-        for frame in out:
-            self.transport.write(frame)
+        if out:
+            self.transport.write(b"".join(out))  # one write: frames leave back to back
         self._publish_joint_states()
         self._update_state(silent)
         limit = self.config["stale_reconnect"]
@@ -229,8 +229,8 @@ class SerialBridgeNode(Node):
         try:
             with self._lock:
                 out = self.core.startup(time.monotonic())
-            for frame in out:
-                self.transport.write(frame)
+            if out:
+                self.transport.write(b"".join(out))
         except TransportError as exc:
             self._last_error = str(exc)
             self.transport.close()
