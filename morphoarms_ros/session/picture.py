@@ -18,6 +18,15 @@ class TaskLayout:
     object: tuple[float, float] | None = None
     box: tuple[float, float] | None = None
 
+    @classmethod
+    def load(cls, path: str | Path) -> "TaskLayout":
+        """From a layout.json ({"start": [x, y], "object": [x, y], "box": [x, y]})."""
+        import json
+
+        data = json.loads(Path(path).read_text())
+        get = lambda key: tuple(data[key]) if data.get(key) is not None else None  # noqa: E731
+        return cls(get("start") or (0.0, 0.0), get("object"), get("box"))
+
 
 @dataclass
 class SessionTrace:
@@ -27,6 +36,9 @@ class SessionTrace:
     joints: dict[str, list[float]] = field(default_factory=dict)
     commands: list[CommandEvent] = field(default_factory=list)
     primitives: list[PrimitiveEvent] = field(default_factory=list)
+    #: (t, command, (x, y)) where the manipulator's gripper tip was at each accepted
+    #: gripper command (world frame): grasps and drops on the path plot.
+    gripper_points: list[tuple[float, str, tuple[float, float]]] = field(default_factory=list)
 
     def add_joints(self, t: float, positions: dict[str, float]) -> None:
         index = len(self.joint_times)
@@ -74,6 +86,11 @@ def _draw_path(ax, trace: SessionTrace, layout: TaskLayout) -> None:
         ax.annotate("", xy=(x + 0.15 * math.cos(yaw), y + 0.15 * math.sin(yaw)), xytext=(x, y),
                     arrowprops=dict(arrowstyle="->", color="tab:blue", lw=2))
         ax.plot([x], [y], "o", color="tab:blue", ms=6, label="end")
+    for _, word, (x, y) in trace.gripper_points:
+        ax.plot([x], [y], "^" if word == "gripper_close" else "v", color="purple", ms=6,
+                alpha=0.8)
+    if trace.gripper_points:
+        ax.plot([], [], "^", color="purple", label="grasp / release")
     ax.plot(*layout.start, "s", color="tab:green", ms=11, label="start")
     if layout.object is not None:
         ax.plot(*layout.object, "o", color="gold", mec="k", ms=12, label="object")

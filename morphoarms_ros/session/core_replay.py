@@ -1,0 +1,336 @@
+"""Deterministic replay: the recorded hand poses drive the gesture, gait and protocol cores
+on simulated time, with no DDS. The same bag gives the same report and the same serial
+byte stream every time.
+
+It runs what the nodes run, in the same order and on the same time bases:
+
+- gesture_node: each pose is fed to :class:`GestureRecognizer` with its header stamp (its
+  log time when unstamped), in the gait mode of the moment; the recogniser is ticked
+  before each sample (gesture_node's lost-hand timer).
+- gait_node: a recognised command reaches the engine at the log time of the pose that
+  fired it (the node's sim clock when the pose arrives); the control loop runs at
+  ``control_rate`` on the bag's clock and publishes joints as gait_node does (every tick
+  while moving, at ``idle_publish_rate`` when idle); each published pose also updates the
+  body simulator.
+- serial_bridge_node: each published set of joint goals goes through :class:`BridgeCore`
+  (validation, rate limit, encoding) and its frames to an in-process :class:`Stm32Sim`,
+  whose replies come back to the core; every byte written is hashed.
+"""
+from __future__ import annotations
+
+import hashlib
+import math
+import struct
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Iterable, Iterator, Mapping, Sequence
+
+from firmware_bridge.joints import JOINT_NAMES, LimitError
+from firmware_bridge.link import BridgeConfig, BridgeCore, PROFILES
+from firmware_bridge.stm32_sim import Stm32Sim
+from morphoarms_ros import topics
+from morphoarms_ros.body_sim import BodySimulator
+from morphoarms_ros.config import load_node_params
+from morphoarms_ros.gait import GaitConfig, GaitEngine
+from morphoarms_ros.gestures import GestureConfig, GestureRecognizer
+from morphoarms_ros.session.bags import BagError, BagMessage, SessionBag
+from morphoarms_ros.session.metrics import compute_metrics
+from morphoarms_ros.session.picture import SessionTrace
+from morphoarms_ros.session.report import (BodyPose2D, CommandEvent, PrimitiveEvent,
+                                           SessionReport)
+from morphoarms_ros.session.session_topics import POSE
+from morphoarms_ros.gait.primitives import MANIPULATOR_LIMB
+from morphoarms_ros.vocabulary import GRIPPER_COMMANDS
+
+#: A bag folder may carry the parameters it was recorded with (a ROS params file); both
+#: replay modes then apply them over config/ (e.g. the demo's gait time_scale).
+SESSION_PARAMS_FILE = "session_params.yaml"
+NODE_FILES = {
+    "gesture_node": ("gestures.yaml",),
+    "gait_node": ("robot.yaml", "gait.yaml"),
+    "serial_bridge_node": ("robot.yaml", "bridge.yaml"),
+}
+
+
+class ReplayError(ValueError):
+    """The bag cannot drive a replay (what is missing is named)."""
+
+
+@dataclass(frozen=True)
+class HandSample:
+    hand: str
+    log_t: float        # seconds from the bag's first message
+    stamp_t: float      # the header stamp (s), the gesture core's time base
+    position: tuple[float, float, float] | None
+
+
+@dataclass
+class ReplaySettings:
+    """Configuration of a replay: which topics are the hands, the wire profile, and the
+    parameter files applied over config/ (the files the nodes get in ros mode)."""
+    hand_topics: dict[str, str] = field(default_factory=lambda: dict(topics.HAND_POSE))
+    profile: str | None = None
+    extra_params: tuple[Path, ...] = ()
+
+    def params(self, node: str) -> dict[str, Any]:
+        merged: dict[str, Any] = {}
+        for name in NODE_FILES[node]:
+            merged.update(load_node_params(name, node))
+        for extra in self.extra_params:
+            merged.update(load_node_params(extra, node))
+        if node == "serial_bridge_node" and self.profile:
+            merged["profile"] = self.profile
+        return merged
+
+    def params_files(self, node: str) -> list[Path]:
+        from morphoarms_ros.config import config_path
+
+        return [config_path(name) for name in NODE_FILES[node]] + list(self.extra_params)
+
+
+def settings_for_bag(bag_path: str | Path, hand_topics: Mapping[str, str] | None = None,
+                     profile: str | None = None, extra_params: Sequence[Path] = ()) -> ReplaySettings:
+    extras = list(extra_params)
+    bag_path = Path(bag_path)
+    folder = bag_path if bag_path.is_dir() else bag_path.parent
+    if (folder / SESSION_PARAMS_FILE).is_file():
+        extras.insert(0, folder / SESSION_PARAMS_FILE)
+    if profile is not None and profile not in PROFILES:
+        raise ReplayError(f"unknown profile {profile!r}; choose {' or '.join(PROFILES)}")
+    return ReplaySettings(dict(hand_topics or topics.HAND_POSE), profile, tuple(extras))
+
+
+# --- reading the hands ---------------------------------------------------------------
+_POSE_TAIL = struct.Struct("<7d")
+
+
+def decode_pose_fast(raw: bytes) -> tuple[float, tuple[float, float, float]] | None:
+    """(stamp seconds, position) from little-endian CDR PoseStamped; None if it is not
+    that layout (the caller then decodes with the typestore)."""
+    if len(raw) < 4 + 8 + 4 or raw[1] != 0x01:
+        return None
+    sec, nanosec, length = struct.unpack_from("<iII", raw, 4)
+    offset = 4 + 12 + length
+    offset += (-(offset - 4)) % 8  # CDR aligns doubles to 8 from the start of the payload
+    if offset + 56 > len(raw):
+        return None
+    x, y, z = struct.unpack_from("<3d", raw, offset)
+    return sec + nanosec * 1e-9, (x, y, z)
+
+
+def check_hand_topics(bag: SessionBag, hand_topics: Mapping[str, str]) -> None:
+    info = bag.info
+    missing = [f"{hand} hand {topic}" for hand, topic in hand_topics.items()
+               if topic not in info.topics]
+    wrong = [f"{topic} is {info.topics[topic].msgtype}, not {POSE}"
+             for topic in hand_topics.values()
+             if topic in info.topics and info.topics[topic].msgtype != POSE]
+    if wrong:
+        raise ReplayError(f"{info.path}: " + "; ".join(wrong))
+    if len(missing) == len(hand_topics):
+        poses = bag.topics_of_type(POSE)
+        hint = (f"; PoseStamped topics in the bag: {', '.join(poses)} (remap with "
+                f"--left-topic/--right-topic)") if poses else ""
+        raise ReplayError(f"{info.path} has no hand pose topics: missing "
+                          f"{' and '.join(missing)}{hint}")
+    if not any(info.topics[t].count for t in hand_topics.values() if t in info.topics):
+        raise ReplayError(f"{info.path}: the hand pose topics hold no messages")
+
+
+def hand_samples(bag: SessionBag, hand_topics: Mapping[str, str],
+                 on_bad: Callable[[str], None] | None = None) -> Iterator[HandSample]:
+    """The hand poses in log-time order. A message that does not decode is reported through
+    ``on_bad`` and replayed as an invalid sample (as a garbled tracker frame would be)."""
+    by_topic = {topic: hand for hand, topic in hand_topics.items()}
+    start = bag.info.start_ns
+    for message in bag.messages(by_topic):
+        hand = by_topic[message.topic]
+        log_t = (message.log_time_ns - start) * 1e-9
+        decoded = decode_pose_fast(message.raw)
+        if decoded is None:
+            try:
+                msg = bag.decode(message)
+                p = msg.pose.position
+                decoded = (msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9, (p.x, p.y, p.z))
+            except BagError as exc:
+                if on_bad:
+                    on_bad(str(exc))
+                yield HandSample(hand, log_t, message.log_time_ns * 1e-9, None)
+                continue
+        stamp, position = decoded
+        if stamp == 0.0:  # unstamped: gesture_node takes the arrival time
+            stamp = message.log_time_ns * 1e-9
+        yield HandSample(hand, log_t, stamp, position)
+
+
+# --- the replay ------------------------------------------------------------------------
+@dataclass
+class CoreReplayResult:
+    report: SessionReport
+    trace: SessionTrace
+    serial_bytes: int
+    bridge_goals_rejected: int
+    bad_messages: list[str]
+
+
+class CorePipeline:
+    """gesture -> gait -> body sim -> bridge -> STM32 sim, on the time given."""
+
+    def __init__(self, settings: ReplaySettings, trace: bool = True,
+                 on_command: Callable[[CommandEvent], None] | None = None):
+        self.settings = settings
+        gait_params = settings.params("gait_node")
+        self.gesture = GestureRecognizer(GestureConfig.from_params(settings.params("gesture_node")))
+        self.gait_config = GaitConfig.from_params(gait_params)
+        self.engine = GaitEngine(self.gait_config)
+        self.body = BodySimulator(self.gait_config.geometry,
+                                  self.gait_config["body_sim.contact_tolerance"])
+        bridge_params = settings.params("serial_bridge_node")
+        self.bridge_config = BridgeConfig.from_params(bridge_params)
+        self.profile = self.bridge_config["profile"]
+        self.bridge = BridgeCore(self.profile, self.bridge_config)
+        self.stm32 = Stm32Sim(self.profile)
+        self.control_period = 1.0 / self.gait_config["control_rate"]
+        idle_rate = self.gait_config["idle_publish_rate"]
+        self.idle_period = 1.0 / idle_rate if idle_rate > 0 else math.inf
+        self.on_command = on_command
+        self.commands: list[CommandEvent] = []
+        self.primitives: list[PrimitiveEvent] = []
+        self.trace = SessionTrace() if trace else None
+        self._hash = hashlib.sha256()
+        self.frames_sent = 0
+        self.serial_bytes = 0
+        self.goals_rejected = 0
+        self._tick_index = 1
+        self._was_busy = False
+        self._last_publish = -math.inf
+        self._started = False
+
+    # gait_node's publish -> bridge and body sim
+    def _publish(self, t: float) -> None:
+        joints = self.engine.sample(t)
+        self._last_publish = t
+        pose = self.body.update(joints, t)
+        if self.trace is not None:
+            self.trace.body.append((t, pose.x, pose.y, pose.yaw))
+            self.trace.add_joints(t, joints)
+        try:
+            self.bridge.set_goals(joints, t)
+        except LimitError:
+            self.goals_rejected += 1
+        self._serial(t)
+
+    def _serial(self, t: float) -> None:
+        frames = self.bridge.due_frames(t)
+        if not frames:
+            return
+        for frame in frames:
+            self._hash.update(frame)
+            self.serial_bytes += len(frame)
+        self.frames_sent += len(frames)
+        self.stm32.receive(b"".join(frames), t)
+        reply = self.stm32.output(t)
+        if reply:
+            self.bridge.on_reply_bytes(reply, t)
+
+    def _tick(self, t: float) -> None:
+        busy = self.engine.busy(t)
+        if busy or self._was_busy or t - self._last_publish >= self.idle_period:
+            self._publish(t)
+        else:
+            self._serial(t)  # keep-alives and start-up frames still go out
+        self._was_busy = busy
+        self._collect_events()
+
+    def _collect_events(self) -> None:
+        for event in self.engine.pop_events():
+            if event.kind in ("finished", "cancelled"):
+                self.primitives.append(PrimitiveEvent(event.primitive, event.t_start, event.t_end))
+
+    def start(self, t: float = 0.0) -> None:
+        for frame in self.bridge.startup(t):
+            self._hash.update(frame)
+            self.serial_bytes += len(frame)
+            self.frames_sent += 1
+            self.stm32.receive(frame, t)
+        self._publish(t)  # gait_node publishes its start pose once
+        self._tick_index = int(t / self.control_period) + 1
+        self._started = True
+
+    def advance(self, t: float) -> None:
+        """Run the control loop's ticks due by ``t`` (tick k at k / control_rate, computed
+        from k so that rounding never puts a tick after a command of the same instant)."""
+        while True:
+            tick_t = self._tick_index * self.control_period
+            if tick_t > t:
+                return
+            self._tick(tick_t)
+            self._tick_index += 1
+
+    def pose(self, sample: HandSample) -> None:
+        if not self._started:
+            self.start(0.0)
+        self.advance(sample.log_t)
+        self.gesture.tick(sample.stamp_t)
+        for gesture in self.gesture.update(sample.hand, sample.stamp_t, sample.position,
+                                           self.engine.mode):
+            result = self.engine.command(gesture.command, sample.log_t)
+            if result.accepted and gesture.command in GRIPPER_COMMANDS and self.trace is not None:
+                tip = self.body.feet_world(self.engine.sample(sample.log_t))[MANIPULATOR_LIMB]
+                self.trace.gripper_points.append((sample.log_t, gesture.command, (tip[0], tip[1])))
+            event = CommandEvent(sample.log_t, gesture.hand, gesture.command, result.accepted,
+                                 result.reason)
+            self.commands.append(event)
+            if self.trace is not None:
+                self.trace.commands.append(event)
+            if self.on_command:
+                self.on_command(event)
+            self._collect_events()
+
+    def finish(self, t_end: float) -> None:
+        """Run on past the last pose until the running primitive ends (as the robot would)."""
+        self.advance(t_end)
+        if self.engine.busy(t_end):
+            active = self.engine.active_trajectory()
+            self.advance(active[1] + active[0].duration + self.control_period)
+        self.advance(self._tick_index * self.control_period)  # one more: the final pose
+        self._collect_events()
+        if self.trace is not None:
+            self.trace.primitives = list(self.primitives)
+
+    def report(self, source: str, duration: float) -> SessionReport:
+        pose = self.body.pose
+        return SessionReport(
+            commands=list(self.commands), primitives=list(self.primitives),
+            frames_sent=self.frames_sent, serial_sha256=self._hash.hexdigest(),
+            final_body_pose=BodyPose2D(pose.x, pose.y, pose.yaw),
+            metrics=compute_metrics(self.primitives).to_dict(), source=source, mode="core",
+            duration=duration)
+
+
+def replay_core(bag_path: str | Path, settings: ReplaySettings | None = None,
+                on_command: Callable[[CommandEvent], None] | None = None,
+                progress: Callable[[float, float], None] | None = None,
+                trace: bool = True) -> CoreReplayResult:
+    """Replay ``bag_path`` deterministically; raises BagError / ReplayError with a message."""
+    settings = settings or settings_for_bag(bag_path)
+    bad: list[str] = []
+    with SessionBag(bag_path) as bag:
+        check_hand_topics(bag, settings.hand_topics)
+        duration = bag.info.duration_s
+        pipeline = CorePipeline(settings, trace=trace, on_command=on_command)
+        pipeline.start(0.0)
+        count = 0
+        last_t = 0.0
+        for sample in hand_samples(bag, settings.hand_topics, bad.append):
+            pipeline.pose(sample)
+            last_t = sample.log_t
+            count += 1
+            if progress is not None and count % 2000 == 0:
+                progress(sample.log_t, duration)
+        pipeline.finish(max(last_t, duration))
+    if progress is not None:
+        progress(duration, duration)
+    report = pipeline.report(str(bag_path), duration)
+    return CoreReplayResult(report, pipeline.trace or SessionTrace(), pipeline.serial_bytes,
+                            pipeline.goals_rejected, bad)
