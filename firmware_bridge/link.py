@@ -415,28 +415,20 @@ class BridgeCore:
 
     def _expire(self, t: float) -> None:
         timeout = self.config["reply_timeout"]
-        pending = self._fifo if self.profile == "morphogear" else None
-        if pending is not None:
-            while pending and t - pending[0].t > timeout:
-                pending.popleft()
-                self.stats.replies_missing += 1
-        else:
-            for seq in [s for s, sent in self._outstanding.items() if t - sent.t > timeout]:
-                del self._outstanding[seq]
-                self.stats.replies_missing += 1
+        fifo = self._fifo
+        while fifo and t - fifo[0].t > timeout:
+            fifo.popleft()
+            self.stats.replies_missing += 1
+        for seq in [s for s, sent in self._outstanding.items() if t - sent.t > timeout]:
+            del self._outstanding[seq]
+            self.stats.replies_missing += 1
 
     def _acknowledged(self, sent: _Sent, t: float) -> None:
         self.stats.frames_acknowledged += 1
         self.stats.last_round_trip = t - sent.t
         self.recent_acks.append((sent.cmd, sent.t, t))
-        self._unanswered_since = None if self._nothing_pending() else self._oldest_pending()
-
-    def _nothing_pending(self) -> bool:
-        return not (self._fifo or self._outstanding)
-
-    def _oldest_pending(self) -> float:
-        items = list(self._fifo) if self.profile == "morphogear" else list(self._outstanding.values())
-        return min(s.t for s in items)
+        pending = [*self._fifo, *self._outstanding.values()]
+        self._unanswered_since = min(s.t for s in pending) if pending else None
 
     def _on_morphogear_reply(self, frame: Frame, t: float) -> None:
         fifo = self._fifo
