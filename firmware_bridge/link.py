@@ -211,6 +211,7 @@ class BridgeCore:
         self._outstanding: "OrderedDict[int, _Sent]" = OrderedDict()
         self._fifo: deque[_Sent] = deque()
         self._unanswered_since: float | None = None
+        self._awaiting_torque_on = False
         self._seq = 0
         self._new_decoder()
 
@@ -231,8 +232,10 @@ class BridgeCore:
         self._begin_startup(t, reboot=self.profile == "ticks")
 
     def request_torque(self, enable: bool, t: float) -> None:
-        """Queue a torque on/off frame. ValueError for ``morphogear`` off: that firmware
-        has no torque-off command."""
+        """Queue a torque on/off frame (replacing one still queued: the latest request
+        wins). ValueError for ``morphogear`` off: that firmware has no torque-off command."""
+        self._commands = deque(c for c in self._commands
+                               if c[1] not in (morphogear.TORQUE_ENABLE, ticks.TORQUE))
         if self.profile == "morphogear":
             if not enable:
                 raise ValueError("the morphogear firmware has no torque-off command "
@@ -333,15 +336,13 @@ class BridgeCore:
         self._sent_goals = {}
         self._last_goal_t = -math.inf
         self._last_poll_t = t
-        due = t
         if self.profile == "morphogear":
             mg = self.config.morphogear
             steps = morphogear.startup_frames(mg, int(self.config["mx_speed"]),
                                               int(self.config["ax_speed"]))
             delay = self.config["morphogear.startup_delay"]
             for index, (_, frame) in enumerate(steps):
-                due = t + index * delay
-                self._schedule.append((due, frame, frame[3]))
+                self._schedule.append((t + index * delay, frame, frame[3]))
         else:
             if reboot:
                 self._schedule.append((t, ticks.encode_reboot(self._next_seq()), ticks.REBOOT))

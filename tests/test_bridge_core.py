@@ -192,3 +192,13 @@ def test_same_inputs_same_bytes():
             out += core.due_frames(step * 0.01)
         return out
     assert session() == session()
+
+
+def test_torque_requests_do_not_queue_up():
+    core = BridgeCore("ticks", CONFIG)
+    for _ in range(5):
+        core.request_torque(False, 0.0)
+    core.request_torque(True, 0.0)
+    frames = [f for f in core.startup(0.0) if f[2] == ticks.TORQUE]
+    # The start-up's torque on, then the one request left: the latest (on).
+    assert [f[5] for f in frames] == [1, 1]
