@@ -4,6 +4,7 @@ from __future__ import annotations
 import math
 import signal
 import socket
+import threading
 import time
 
 import pytest
@@ -157,20 +158,22 @@ def test_relay_declares_every_yaml_parameter(ros_context):
 def test_relay_console_script_stops_cleanly_on_ctrl_c():
     with process([console_script("mocap_relay_node"), "--ros-args", "-p", "port:=0",
                   "-p", "stale_timeout:=0.2", "-p", "diagnostics_period:=0.1"]) as proc:
-        lines = []
-        assert wait_for(lambda: _read_until(proc, lines, "no valid right hand pose"), timeout=15), lines
-        assert any("listening for Vicon on 127.0.0.1:" in line for line in lines)
+        lines: list[str] = []
+        reader = threading.Thread(target=lambda: lines.extend(iter(proc.stdout.readline, "")),
+                                  daemon=True)
+        reader.start()
+        seen = lambda text: any(text in line for line in lines)  # noqa: E731
+        assert wait_for(lambda: seen("listening for Vicon on 127.0.0.1:"), timeout=15), lines
+        banner = next(line for line in lines if "listening for Vicon" in line)
+        port = int(banner.split("127.0.0.1:")[1].split(";")[0])
+        with sender() as sock:
+            sock.sendto(b"\x01\x02", ("127.0.0.1", port))
+        assert wait_for(lambda: seen("no valid right hand pose"), timeout=5), lines
+        assert wait_for(lambda: seen("dropped since last report: 1 truncated"), timeout=5), lines
         proc.send_signal(signal.SIGINT)
         assert proc.wait(timeout=10) == 0
-        rest = proc.stdout.read()
-        assert "Traceback" not in rest
-
-
-def _read_until(proc, lines, text):
-    line = proc.stdout.readline()
-    if line:
-        lines.append(line)
-    return any(text in item for item in lines)
+        reader.join(timeout=5)
+        assert not seen("Traceback"), lines
 
 
 def test_relay_port_in_use_is_a_clear_error(ros_context):

@@ -86,7 +86,9 @@ class GestureNode(Node):
                                    f"{' (repeat)' if gesture.repeat else ''} in {gesture.mode.label}")
         if self._recognizer.counters(hand).valid_samples == before:
             self.rejected_poses += 1
-            self.get_logger().debug(f"{hand} pose rejected (invalid or out of order)")
+            self.get_logger().warning(
+                f"{hand} pose rejected (not finite or older than the previous one); "
+                f"{self.rejected_poses} so far", throttle_duration_sec=5.0)
 
     def _on_gait_status(self, msg: GaitStatus) -> None:
         try:

@@ -63,6 +63,7 @@ class MocapRelayNode(Node):
         super().__init__("mocap_relay_node", **kwargs)
         self._params = declare_parameters(self, PARAMETERS)
         self._lock = threading.Lock()
+        self._reported: dict[str, int] = {}
         self._relay = MocapRelay(relay_config_from_params(self._params))
         self._frame_id = self._params["frame_id"]
         qos = pose_qos(self._params["qos_reliability"], self._params["qos_depth"])
@@ -154,6 +155,7 @@ class MocapRelayNode(Node):
             stale = self._relay.stale_hands(now.nanoseconds * 1e-9)
             counters = self._relay.counters.as_dict()
             last = {hand: self._relay.last_pose_time(hand) for hand in ("left", "right")}
+        self._log_drops(counters)
         for hand in stale:
             self.get_logger().warning(
                 f"no valid {hand} hand pose for over {self._relay.config.stale_timeout:.2f} s "
@@ -171,6 +173,15 @@ class MocapRelayNode(Node):
         status.values = [KeyValue(key=k, value=str(v)) for k, v in counters.items()]
         status.values.append(KeyValue(key="dropped_total", value=str(dropped)))
         self._diagnostics.publish(DiagnosticArray(header=Header(stamp=now.to_msg()), status=[status]))
+
+    def _log_drops(self, counters: dict[str, int]) -> None:
+        """One warning per period naming what was dropped since the last one."""
+        previous, self._reported = self._reported, counters
+        dropped = {k: v - previous.get(k, 0) for k, v in counters.items()
+                   if k not in ("datagrams", "published") and v > previous.get(k, 0)}
+        if dropped:
+            self.get_logger().warning("dropped since last report: " + ", ".join(
+                f"{n} {k.replace('_', ' ')}" for k, n in dropped.items()))
 
     def close(self) -> None:
         """Stop the receive thread and release the ports (idempotent)."""
