@@ -138,7 +138,8 @@ def check_hand_topics(bag: SessionBag, hand_topics: Mapping[str, str]) -> None:
 
 
 def hand_samples(bag: SessionBag, hand_topics: Mapping[str, str],
-                 on_bad: Callable[[str], None] | None = None) -> Iterator[HandSample]:
+                 on_bad: Callable[[str], None] | None = None,
+                 recorder: "CoreRecorder | None" = None) -> Iterator[HandSample]:
     """The hand poses in log-time order. A message that does not decode is reported through
     ``on_bad`` and replayed as an invalid sample (as a garbled tracker frame would be)."""
     by_topic = {topic: hand for hand, topic in hand_topics.items()}
@@ -146,6 +147,8 @@ def hand_samples(bag: SessionBag, hand_topics: Mapping[str, str],
     for message in bag.messages(by_topic):
         hand = by_topic[message.topic]
         log_t = (message.log_time_ns - start) * 1e-9
+        if recorder is not None:
+            recorder.pose(hand, message.log_time_ns, message.raw)
         decoded = decode_pose_fast(message.raw)
         if decoded is None:
             try:
@@ -163,6 +166,79 @@ def hand_samples(bag: SessionBag, hand_topics: Mapping[str, str],
         yield HandSample(hand, log_t, stamp, position)
 
 
+# --- recording a core replay -------------------------------------------------------------
+class CoreRecorder:
+    """Writes what the nodes would publish during a core replay (and the input poses) into
+    a bag, so a core replay can be inspected, replayed again or fed to ``metrics``."""
+
+    def __init__(self, out: str | Path, start_ns: int, storage: str = "mcap"):
+        from morphoarms_ros.session.bags import BagWriter, default_qos, session_typestore
+        from morphoarms_ros.session.session_topics import SESSION_TYPES
+
+        self.store = session_typestore()
+        self.T = self.store.types
+        self.start_ns = start_ns
+        self.writer = BagWriter(Path(out), storage)
+        for topic in (topics.HAND_POSE["left"], topics.HAND_POSE["right"], topics.GESTURE_COMMANDS,
+                      topics.GAIT_STATUS, topics.JOINT_COMMANDS, topics.BODY_POSE):
+            self.writer.add_topic(topic, SESSION_TYPES[topic], [default_qos(depth=10)])
+        self._status_key = None
+
+    def _ns(self, t: float) -> int:
+        return self.start_ns + int(round(t * 1e9))
+
+    def _header(self, t: float, frame: str = ""):
+        ns = self._ns(t)
+        return self.T["std_msgs/msg/Header"](
+            stamp=self.T["builtin_interfaces/msg/Time"](sec=ns // 10**9, nanosec=ns % 10**9),
+            frame_id=frame)
+
+    def pose(self, hand: str, log_ns: int, raw: bytes) -> None:
+        self.writer.write(topics.HAND_POSE[hand], log_ns, raw)
+
+    def gesture(self, t: float, gesture) -> None:
+        T = self.T
+        msg = T["morphoarms_msgs/msg/GestureCommand"](
+            header=self._header(t, "operator"), hand=0 if gesture.hand == "left" else 1,
+            command=gesture.command, mode=int(gesture.mode),
+            displacement=T["geometry_msgs/msg/Vector3"](*map(float, gesture.displacement)))
+        self.writer.write_message(topics.GESTURE_COMMANDS, self._ns(t), msg)
+
+    def status(self, t: float, status) -> None:
+        key = (status.mode, status.busy, status.active_primitive, status.last_command,
+               status.last_accepted, status.last_reason, status.commands_accepted,
+               status.commands_rejected)
+        if key == self._status_key:
+            return
+        self._status_key = key
+        msg = self.T["morphoarms_msgs/msg/GaitStatus"](
+            header=self._header(t), mode=int(status.mode), busy=status.busy,
+            active_primitive=status.active_primitive, progress=float(status.progress),
+            last_command=status.last_command, last_accepted=status.last_accepted,
+            last_reason=status.last_reason, commands_accepted=status.commands_accepted,
+            commands_rejected=status.commands_rejected)
+        self.writer.write_message(topics.GAIT_STATUS, self._ns(t), msg)
+
+    def joints(self, t: float, joints: Mapping[str, float], pose) -> None:
+        import numpy as np
+
+        T = self.T
+        msg = T["sensor_msgs/msg/JointState"](
+            header=self._header(t), name=list(JOINT_NAMES),
+            position=np.array([joints[n] for n in JOINT_NAMES], dtype=np.float64),
+            velocity=np.array([], dtype=np.float64), effort=np.array([], dtype=np.float64))
+        self.writer.write_message(topics.JOINT_COMMANDS, self._ns(t), msg)
+        body = T["geometry_msgs/msg/PoseStamped"](
+            header=self._header(t, "odom"), pose=T["geometry_msgs/msg/Pose"](
+                position=T["geometry_msgs/msg/Point"](x=pose.x, y=pose.y, z=pose.z),
+                orientation=T["geometry_msgs/msg/Quaternion"](
+                    x=0.0, y=0.0, z=math.sin(pose.yaw / 2), w=math.cos(pose.yaw / 2))))
+        self.writer.write_message(topics.BODY_POSE, self._ns(t), body)
+
+    def close(self) -> None:
+        self.writer.close()
+
+
 # --- the replay ------------------------------------------------------------------------
 @dataclass
 class CoreReplayResult:
@@ -177,8 +253,10 @@ class CorePipeline:
     """gesture -> gait -> body sim -> bridge -> STM32 sim, on the time given."""
 
     def __init__(self, settings: ReplaySettings, trace: bool = True,
-                 on_command: Callable[[CommandEvent], None] | None = None):
+                 on_command: Callable[[CommandEvent], None] | None = None,
+                 recorder: CoreRecorder | None = None):
         self.settings = settings
+        self.recorder = recorder
         gait_params = settings.params("gait_node")
         self.gesture = GestureRecognizer(GestureConfig.from_params(settings.params("gesture_node")))
         self.gait_config = GaitConfig.from_params(gait_params)
@@ -211,6 +289,8 @@ class CorePipeline:
         joints = self.engine.sample(t)
         self._last_publish = t
         pose = self.body.update(joints, t)
+        if self.recorder is not None:
+            self.recorder.joints(t, joints, pose)
         if self.trace is not None:
             self.trace.body.append((t, pose.x, pose.y, pose.yaw))
             self.trace.add_joints(t, joints)
@@ -241,6 +321,8 @@ class CorePipeline:
             self._serial(t)  # keep-alives and start-up frames still go out
         self._was_busy = busy
         self._collect_events()
+        if self.recorder is not None:
+            self.recorder.status(t, self.engine.status(t))
 
     def _collect_events(self) -> None:
         for event in self.engine.pop_events():
@@ -274,7 +356,11 @@ class CorePipeline:
         self.gesture.tick(sample.stamp_t)
         for gesture in self.gesture.update(sample.hand, sample.stamp_t, sample.position,
                                            self.engine.mode):
+            if self.recorder is not None:
+                self.recorder.gesture(sample.log_t, gesture)
             result = self.engine.command(gesture.command, sample.log_t)
+            if self.recorder is not None:
+                self.recorder.status(sample.log_t, self.engine.status(sample.log_t))
             if result.accepted and gesture.command in GRIPPER_COMMANDS and self.trace is not None:
                 tip = self.body.feet_world(self.engine.sample(sample.log_t))[MANIPULATOR_LIMB]
                 self.trace.gripper_points.append((sample.log_t, gesture.command, (tip[0], tip[1])))
@@ -311,24 +397,29 @@ class CorePipeline:
 def replay_core(bag_path: str | Path, settings: ReplaySettings | None = None,
                 on_command: Callable[[CommandEvent], None] | None = None,
                 progress: Callable[[float, float], None] | None = None,
-                trace: bool = True) -> CoreReplayResult:
+                trace: bool = True, record: str | Path | None = None) -> CoreReplayResult:
     """Replay ``bag_path`` deterministically; raises BagError / ReplayError with a message."""
     settings = settings or settings_for_bag(bag_path)
     bad: list[str] = []
     with SessionBag(bag_path) as bag:
         check_hand_topics(bag, settings.hand_topics)
         duration = bag.info.duration_s
-        pipeline = CorePipeline(settings, trace=trace, on_command=on_command)
+        recorder = CoreRecorder(record, bag.info.start_ns) if record else None
+        pipeline = CorePipeline(settings, trace=trace, on_command=on_command, recorder=recorder)
         pipeline.start(0.0)
         count = 0
         last_t = 0.0
-        for sample in hand_samples(bag, settings.hand_topics, bad.append):
-            pipeline.pose(sample)
-            last_t = sample.log_t
-            count += 1
-            if progress is not None and count % 2000 == 0:
-                progress(sample.log_t, duration)
-        pipeline.finish(max(last_t, duration))
+        try:
+            for sample in hand_samples(bag, settings.hand_topics, bad.append, recorder):
+                pipeline.pose(sample)
+                last_t = sample.log_t
+                count += 1
+                if progress is not None and count % 2000 == 0:
+                    progress(sample.log_t, duration)
+            pipeline.finish(max(last_t, duration))
+        finally:
+            if recorder is not None:
+                recorder.close()
     if progress is not None:
         progress(duration, duration)
     report = pipeline.report(str(bag_path), duration)

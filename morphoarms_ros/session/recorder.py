@@ -39,8 +39,12 @@ def _rosbags_qos(profile):
 
 class SessionRecorder(Node):
     def __init__(self, out: str | Path, storage: str = "mcap",
-                 topics: dict[str, str] | None = None, depth: int = 1000):
-        super().__init__("morphoarms_recorder")
+                 topics: dict[str, str] | None = None, depth: int = 1000,
+                 use_sim_time: bool = False, **node_kwargs):
+        from rclpy.parameter import Parameter
+
+        overrides = [Parameter("use_sim_time", value=True)] if use_sim_time else []
+        super().__init__("morphoarms_recorder", parameter_overrides=overrides, **node_kwargs)
         self.topics = dict(SESSION_TYPES if topics is None else topics)
         self.depth = depth
         self.writer = BagWriter(Path(out), storage)
