@@ -7,7 +7,7 @@ import sys
 import pytest
 import yaml
 
-from morphoarms_ros.config import ConfigError, config_path, load_node_params
+from morphoarms_ros.config import ConfigError, load_node_params
 from morphoarms_ros.gestures import (DIRECTIONS, GESTURE_PARAMETERS, Bindings, GestureConfig,
                                      GestureRecognizer, default_params, direction_vector,
                                      load_gesture_config, replay)
@@ -395,3 +395,46 @@ def test_scripted_dropouts_and_bad_plans():
     with pytest.raises(ValueError, match="overlaps"):
         gesture_trajectory([(1.0, "right", "step_forward"), (1.2, "right", "step_left")])
     assert set(COMMANDS) == {c for table in EXPECTED.values() for c in table.values()}
+
+
+# ------------------------------------------------------------------ properties
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+coordinate = st.one_of(st.floats(-0.4, 0.4), st.just(math.nan), st.just(math.inf))
+sample = st.tuples(st.floats(0.0, 0.2),  # time step, s (0.2 > hold_time; some > lost_timeout via sums)
+                   st.sampled_from(["left", "right"]),
+                   st.one_of(st.none(), st.tuples(coordinate, coordinate, coordinate)),
+                   st.sampled_from([L, M, T]))
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.lists(sample, max_size=300))
+def test_any_input_fires_only_past_threshold_and_once_per_return_to_neutral(samples):
+    cfg = config()
+    recognizer = GestureRecognizer(cfg)
+    t = 0.0
+    near_neutral_since_fire = {"left": True, "right": True}
+    for step, hand, position, mode in samples:
+        t += step
+        recognizer.tick(t)
+        fired = recognizer.update(hand, t, position, mode)
+        valid = position is not None and all(math.isfinite(v) for v in position)
+        if valid and math.dist(position, (0, 0, 0)) <= cfg.release:
+            near_neutral_since_fire[hand] = True
+        assert len(fired) <= 1
+        for gesture in fired:
+            assert valid and mode != T
+            assert max(abs(v) for v in gesture.displacement) > cfg.threshold
+            assert cfg.bindings.command(mode, hand, _direction(gesture.displacement)) == gesture.command
+            if not gesture.repeat:
+                assert near_neutral_since_fire[hand], "fired twice without returning to neutral"
+                near_neutral_since_fire[hand] = False
+            else:
+                assert gesture.command.startswith("arm_")
+
+
+def _direction(d):
+    axis = max(range(3), key=lambda i: abs(d[i]))
+    return ("+" if d[axis] > 0 else "-") + "xyz"[axis]
