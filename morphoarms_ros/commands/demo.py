@@ -1,0 +1,64 @@
+"""``morphoarms demo`` (``make demo``): the bundled session through the real nodes."""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[2]
+DEMO_SESSION = REPO / "data" / "demo_session"
+OUT = REPO / "out" / "demo"
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "demo", help="replay the bundled demo session through the real nodes",
+        description="A scripted operator does the paper's task (walk to the object, switch "
+                    "to manipulation, grasp, drop into the box, switch back, walk back). Its "
+                    "bag is replayed through gesture_node, gait_node and serial_bridge_node "
+                    "to the simulated STM32; the recognised commands print as they happen, "
+                    "then a summary, the metrics and the picture's path.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    from morphoarms_ros.commands.replay import add_replay_arguments
+
+    add_replay_arguments(parser)
+    parser.set_defaults(mode="ros", func=run, bag=str(DEMO_SESSION / "bag"),
+                        json=str(OUT / "report.json"), picture=str(OUT / "session.png"))
+    parser.add_argument("--session", dest="bag", metavar="BAG", help="another session bag")
+    parser.add_argument("--golden", default=str(DEMO_SESSION / "golden.json"),
+                        help="golden report the demo is checked against")
+
+
+def run(args) -> int:
+    from morphoarms_ros.commands.replay import draw, run_replay
+    from morphoarms_ros.session.golden import compare
+    from morphoarms_ros.session.report import ReportError, SessionReport
+
+    if not Path(args.bag).exists():
+        print(f"error: no demo session at {args.bag} "
+              "(scripts/make_demo_session.py writes it)", file=sys.stderr)
+        return 1
+    header = (f"MorphoArms demo: {args.bag} through the "
+              + ("real nodes (gesture_node, gait_node, serial_bridge_node) to the simulated "
+                 "STM32 on a pty" if args.mode == "ros" else "pure cores (core mode)"))
+    result, code = run_replay(args, announce_header=header)
+    if result is None:
+        return code
+    report = result.report
+    print("\nsummary")
+    print(report.summary())
+    if getattr(result, "wall_time", None):
+        print(f"wall time: {result.wall_time:.1f} s for {report.duration:.0f} s of session")
+    print(f"report:  {report.write(args.json)}")
+    print(f"picture: {draw(result.trace, args.bag, args.picture)}")
+    try:
+        golden = SessionReport.read(args.golden)
+    except ReportError as exc:
+        print(f"note: no golden to check against ({exc})")
+        return 0
+    comparison = compare(report, golden)
+    if comparison.equal:
+        print(f"commands and primitives match the golden report {args.golden}")
+        return 0
+    print(f"DIFFERS from the golden report {args.golden}:\n{comparison.diff}")
+    return 1

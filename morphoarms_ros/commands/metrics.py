@@ -1,0 +1,59 @@
+"""``morphoarms metrics BAG...``: the paper's Table I columns per session and over all."""
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "metrics", help="the paper's task metrics (Table I) of session bags",
+        description="Experiment, walk-to-goal, telemanipulation and walk-to-start times and "
+                    "the number of grasp trials of each session (definitions: "
+                    "docs/sessions.md). A bag that recorded /gait_status is measured from "
+                    "its recorded stream; a bag of hand poses only is replayed in core mode.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    parser.add_argument("bags", metavar="BAG", nargs="+")
+    parser.add_argument("--replay", action="store_true",
+                        help="always replay the hand poses, even if the bag recorded /gait_status")
+    parser.add_argument("--json", metavar="FILE", default=None,
+                        help="write {bag: metrics} as JSON")
+    parser.set_defaults(func=run)
+
+
+def session_metrics(bag: str, replay: bool = False) -> tuple[str, dict]:
+    """(where the stream came from, metrics dict) of one bag; BagError/ReplayError on failure."""
+    from morphoarms_ros.session.core_replay import replay_core
+    from morphoarms_ros.session.from_topics import report_from_recording
+
+    report = None if replay else report_from_recording(bag)
+    if report is not None:
+        return "recorded /gait_status", report.metrics
+    return "core replay", replay_core(bag, trace=False).report.metrics
+
+
+def run(args) -> int:
+    import json
+    from pathlib import Path
+
+    from morphoarms_ros.session.bags import BagError
+    from morphoarms_ros.session.core_replay import ReplayError
+    from morphoarms_ros.session.metrics import format_metrics, format_table
+
+    rows = []
+    failed = 0
+    for bag in args.bags:
+        try:
+            source, metrics = session_metrics(bag, args.replay)
+        except (BagError, ReplayError, ValueError) as exc:
+            print(f"{bag}: error: {exc}", file=sys.stderr)
+            failed += 1
+            continue
+        print(f"{bag} ({source}): {format_metrics(metrics)}")
+        rows.append((Path(bag).name if Path(bag).name != "bag" else str(bag), metrics))
+    if rows:
+        print()
+        print(format_table(rows))
+    if args.json:
+        Path(args.json).write_text(json.dumps({name: m for name, m in rows}, indent=2) + "\n")
+    return 1 if failed else 0
