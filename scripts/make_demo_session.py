@@ -26,9 +26,8 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from morphoarms_ros import topics  # noqa: E402
 from morphoarms_ros.hand_scripts import Motion, ScriptedGesture, gesture_trajectory  # noqa: E402
-from morphoarms_ros.session.bags import BagWriter, default_qos, session_typestore  # noqa: E402
+from morphoarms_ros.session.scripted import gait_params_yaml, write_hand_bag  # noqa: E402
 from morphoarms_ros.vocabulary import Mode  # noqa: E402
 
 RATE_HZ = 30.0
@@ -37,7 +36,6 @@ TIME_SCALE = 0.5
 #: primitive's duration (steps are slowed by max_joint_speed to about 3.1 s) plus margin.
 GAP = {"step": 3.7, "rotate": 5.8, "switch": 8.3, "gripper": 3.1, "arm": 0.9}
 HOLD_ARM = Motion(hold_time=1.2)  # held out: arm commands repeat every 0.5 s
-START_OFFSET_NS = 1_700_000_000 * 1_000_000_000  # a plausible wall-clock epoch
 
 
 def _kind(command: str) -> str:
@@ -129,34 +127,6 @@ def task_layout(gripper_points) -> dict:
             "box": [round(v, 3) for v in box]}
 
 
-def write_bag(out: Path, hand_frames) -> None:
-    store = session_typestore()
-    T = store.types
-    Pose = T["geometry_msgs/msg/PoseStamped"]
-    with BagWriter(out, "mcap") as writer:
-        for hand in ("left", "right"):
-            writer.add_topic(topics.HAND_POSE[hand], "geometry_msgs/msg/PoseStamped",
-                             [default_qos(reliable=False, depth=50)])
-        for frame in hand_frames:
-            ns = START_OFFSET_NS + int(round(frame.t * 1e9))
-            for hand in ("left", "right"):
-                x, y, z = frame.position(hand)
-                msg = Pose(header=T["std_msgs/msg/Header"](
-                    stamp=T["builtin_interfaces/msg/Time"](sec=ns // 10**9, nanosec=ns % 10**9),
-                    frame_id="operator"),
-                    pose=T["geometry_msgs/msg/Pose"](
-                        position=T["geometry_msgs/msg/Point"](x=x, y=y, z=z),
-                        orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0)))
-                writer.write_message(topics.HAND_POSE[hand], ns, msg)
-
-
-PARAMS = f"""# Parameters this session was recorded with, applied over config/ by both replay modes.
-gait_node:
-  ros__parameters:
-    time_scale: {TIME_SCALE}
-"""
-
-
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=REPO / "data" / "demo_session")
@@ -170,8 +140,7 @@ def main(argv=None) -> int:
             return 1
         shutil.rmtree(bag)
     out.mkdir(parents=True, exist_ok=True)
-    write_bag(bag, frames())
-    (bag / "session_params.yaml").write_text(PARAMS)
+    write_hand_bag(bag, frames(), params_yaml=gait_params_yaml(time_scale=TIME_SCALE))
 
     from morphoarms_ros.session.core_replay import replay_core
 

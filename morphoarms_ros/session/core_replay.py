@@ -82,10 +82,40 @@ class ReplaySettings:
             merged["profile"] = self.profile
         return merged
 
+    def write_session_params(self, folder: Path) -> None:
+        """Store the extra parameters of this replay as ``folder``'s session_params.yaml,
+        so a bag recorded from the replay replays with the same configuration."""
+        import yaml
+
+        document = {}
+        for node in NODE_FILES:
+            flat: dict[str, Any] = {}
+            for extra in self.extra_params:
+                flat.update(load_node_params(extra, node))
+            if node == "serial_bridge_node" and self.profile:
+                flat["profile"] = self.profile
+            if flat:
+                document[node] = {"ros__parameters": _nested(flat)}
+        if document:
+            (Path(folder) / SESSION_PARAMS_FILE).write_text(
+                "# Parameters of the replay this bag was recorded from.\n"
+                + yaml.safe_dump(document, sort_keys=True))
+
     def params_files(self, node: str) -> list[Path]:
         from morphoarms_ros.config import config_path
 
         return [config_path(name) for name in NODE_FILES[node]] + list(self.extra_params)
+
+
+def _nested(flat: Mapping[str, Any]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in flat.items():
+        *parents, leaf = key.split(".")
+        node = out
+        for part in parents:
+            node = node.setdefault(part, {})
+        node[leaf] = value
+    return out
 
 
 def settings_for_bag(bag_path: str | Path, hand_topics: Mapping[str, str] | None = None,
@@ -420,6 +450,7 @@ def replay_core(bag_path: str | Path, settings: ReplaySettings | None = None,
         finally:
             if recorder is not None:
                 recorder.close()
+                settings.write_session_params(Path(record))
     if progress is not None:
         progress(duration, duration)
     report = pipeline.report(str(bag_path), duration)

@@ -251,6 +251,7 @@ def replay_ros(bag_path: str | Path, settings: ReplaySettings, rate: float = DEF
         if recorder is not None:
             recorder.close()
             recorder.destroy_node()
+            settings.write_session_params(Path(record))
         driver.node.destroy_node()
         context.try_shutdown()
         if pty is not None:

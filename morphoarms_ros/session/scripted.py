@@ -1,0 +1,73 @@
+"""Writing scripted hand trajectories (morphoarms_ros.hand_scripts) as session bags: the
+demo session, test sessions and benchmark sessions are made this one way."""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Iterable
+
+from morphoarms_ros import topics
+from morphoarms_ros.session.bags import BagWriter, default_qos, session_typestore
+
+#: A plausible wall-clock epoch for the first sample (2023-11-14).
+DEFAULT_START_NS = 1_700_000_000 * 1_000_000_000
+
+
+def write_hand_bag(out: str | Path, frames: Iterable, storage: str = "mcap",
+                   start_ns: int = DEFAULT_START_NS, params_yaml: str | None = None,
+                   frame_id: str = "operator") -> Path:
+    """One PoseStamped per hand per frame (HandFrame: t, left, right; None = occluded, written
+    as NaN, as a relay would pass an invalid sample), stamped and logged at start + t.
+    ``params_yaml`` becomes the bag's session_params.yaml (applied by both replay modes)."""
+    T = session_typestore().types
+    Header, Time = T["std_msgs/msg/Header"], T["builtin_interfaces/msg/Time"]
+    Pose, Point, Quat = T["geometry_msgs/msg/Pose"], T["geometry_msgs/msg/Point"], \
+        T["geometry_msgs/msg/Quaternion"]
+    PoseStamped = T["geometry_msgs/msg/PoseStamped"]
+    nan = float("nan")
+    out = Path(out)
+    with BagWriter(out, storage) as writer:
+        for hand in ("left", "right"):
+            writer.add_topic(topics.HAND_POSE[hand], "geometry_msgs/msg/PoseStamped",
+                             [default_qos(reliable=False, depth=50)])
+        for frame in frames:
+            ns = start_ns + int(round(frame.t * 1e9))
+            header = Header(stamp=Time(sec=ns // 10**9, nanosec=ns % 10**9), frame_id=frame_id)
+            for hand in ("left", "right"):
+                position = frame.position(hand)
+                x, y, z = position if position is not None else (nan, nan, nan)
+                writer.write_message(topics.HAND_POSE[hand], ns, PoseStamped(
+                    header=header, pose=Pose(position=Point(x=x, y=y, z=z),
+                                             orientation=Quat(x=0.0, y=0.0, z=0.0, w=1.0))))
+    if params_yaml:
+        (out / "session_params.yaml").write_text(params_yaml)
+    return out
+
+
+def gait_params_yaml(**gait_params) -> str:
+    """A session_params.yaml setting gait_node parameters (e.g. time_scale=0.25)."""
+    import yaml
+
+    return ("# Parameters this session was recorded with, applied over config/ by both "
+            "replay modes.\n" + yaml.safe_dump({"gait_node": {"ros__parameters": gait_params}}))
+
+
+def write_scripted_session(out: str | Path, gestures, rate: float = 100.0,
+                           duration: float | None = None, storage: str = "mcap",
+                           noise: float = 0.0, seed: int = 0, **gait_params) -> Path:
+    """A session bag from (t, hand, command[, mode]) gestures sampled at ``rate`` Hz, with
+    ``gait_params`` (e.g. time_scale=0.25) stored as its session_params.yaml."""
+    from morphoarms_ros.hand_scripts import gesture_trajectory
+
+    frames = gesture_trajectory(gestures, rate=rate, duration=duration, noise=noise, seed=seed)
+    return write_hand_bag(out, frames, storage,
+                          params_yaml=gait_params_yaml(**gait_params) if gait_params else None)
+
+
+#: A short session touching every kind of event: accepted steps, a step refused while the
+#: first runs (busy), a mode switch, a gripper move, the switch back (time_scale 0.25).
+SHORT_SESSION = [
+    (1.5, "right", "step_forward"), (2.5, "right", "step_left"),
+    (5.5, "right", "step_left"), (9.0, "left", "switch_mode"),
+    (13.5, "left", "gripper_open"), (15.5, "left", "switch_mode"),
+]
+SHORT_SESSION_PARAMS = {"time_scale": 0.25}
