@@ -1,0 +1,55 @@
+"""``morphoarms metrics``: per session and as a table; from a recorded stream or a replay."""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+from morphoarms_ros.cli import main as morphoarms
+from morphoarms_ros.session.core_replay import replay_core
+from morphoarms_ros.session.scripted import (SHORT_SESSION, SHORT_SESSION_PARAMS,
+                                             write_scripted_session)
+
+REPO = Path(__file__).resolve().parent.parent
+DEMO_BAG = REPO / "data" / "demo_session" / "bag"
+
+
+def test_metrics_table_over_sessions(tmp_path, capsys):
+    short = write_scripted_session(tmp_path / "short", SHORT_SESSION, rate=50, duration=21,
+                                   **SHORT_SESSION_PARAMS)
+    recorded = tmp_path / "recorded"
+    replay_core(DEMO_BAG, record=recorded)
+    out_json = tmp_path / "m.json"
+    assert morphoarms(["metrics", str(DEMO_BAG), str(short), str(recorded),
+                       "--json", str(out_json)]) == 0
+    out = capsys.readouterr().out
+    assert f"{DEMO_BAG} (core replay): experiment 1:29" in out
+    assert f"{recorded} (recorded /gait_status): experiment 1:29" in out
+    lines = out.splitlines()
+    header = next(i for i, line in enumerate(lines) if line.startswith("session"))
+    assert "walk to goal" in lines[header] and "trials" in lines[header]
+    assert lines[-1].startswith("mean")
+    data = json.loads(out_json.read_text())
+    assert data["recorded"]["trials"] == 2 and data["short"]["trials"] == 0
+
+
+def test_metrics_reports_unusable_bags_and_fails(tmp_path, capsys):
+    assert morphoarms(["metrics", str(tmp_path / "nothing")]) == 1
+    assert "no bag at" in capsys.readouterr().err
+
+
+def test_session_modules_import_without_rclpy():
+    modules = ["morphoarms_ros.session.bags", "morphoarms_ros.session.core_replay",
+               "morphoarms_ros.session.report", "morphoarms_ros.session.golden",
+               "morphoarms_ros.session.metrics", "morphoarms_ros.session.picture",
+               "morphoarms_ros.session.from_topics", "morphoarms_ros.session.ros_replay",
+               "morphoarms_ros.session.scripted", "morphoarms_ros.commands.replay",
+               "morphoarms_ros.commands.record", "morphoarms_ros.commands.metrics",
+               "morphoarms_ros.commands.demo"]
+    code = ("import sys\n" + "".join(f"import {m}\n" for m in modules)
+            + "print('rclpy' in sys.modules)")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                            cwd=REPO, timeout=60)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip().splitlines()[-1] == "False"
