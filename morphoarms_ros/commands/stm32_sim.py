@@ -2,8 +2,13 @@
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 import time
+
+
+def _stop(signum, frame):
+    raise KeyboardInterrupt
 
 
 def register(subparsers) -> None:
@@ -48,6 +53,7 @@ def run(args: argparse.Namespace) -> int:
     except OSError as exc:
         print(f"error: cannot create the pty: {exc}", file=sys.stderr)
         return 1
+    signal.signal(signal.SIGTERM, _stop)  # a test harness or systemd: clean up the same way
     print(runner.path, flush=True)
     print(f"# {args.profile} firmware on {runner.device}", file=sys.stderr, flush=True)
     start = time.monotonic()
