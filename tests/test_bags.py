@@ -202,3 +202,37 @@ def test_writer_refuses_an_existing_folder_and_unknown_types(tmp_path):
         with pytest.raises(BagError, match="unknown to the session typestore"):
             writer.add_topic("/x", "nobody/msg/Nothing")
     shutil.rmtree(tmp_path / "other")
+
+
+@pytest.mark.parametrize("relative", [f[0] for f in FIXTURE_BAGS])
+def test_replay_of_a_fixture_names_what_is_missing_and_what_is_there(shared_data, relative,
+                                                                    capsys):
+    from morphoarms_ros.cli import main as morphoarms
+
+    path = shared_data / FIXTURES / relative
+    assert morphoarms(["replay", str(path), "--quiet"]) == 1
+    err = capsys.readouterr().err
+    assert "no hand pose topics" in err and "what the bag holds" in err
+    assert "Traceback" not in err
+    with SessionBag(path) as bag:
+        for topic in bag.info.topics:
+            assert topic in err
+
+
+def test_progress_bar_draws_only_on_a_terminal():
+    import io
+
+    from morphoarms_ros.session.progress import ProgressBar
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    pipe, tty = io.StringIO(), Terminal()
+    for stream in (pipe, tty):
+        bar = ProgressBar(10.0, stream=stream, min_interval=0.0)
+        bar.update(5.0, "half")
+        bar.update(10.0)
+        bar.close()
+    assert pipe.getvalue() == ""
+    assert "50.0%" in tty.getvalue() and "100.0%" in tty.getvalue() and "#" * 30 in tty.getvalue()

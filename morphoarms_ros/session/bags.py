@@ -15,7 +15,7 @@ import sys
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
-from typing import Any, Iterable, Iterator, Sequence
+from typing import Any, Iterable, Iterator, NamedTuple, Sequence
 
 MSG_PACKAGE = "morphoarms_msgs"
 STORAGES = ("mcap", "sqlite3")
@@ -61,8 +61,7 @@ class BagInfo:
         return "\n".join(lines)
 
 
-@dataclass(frozen=True)
-class BagMessage:
+class BagMessage(NamedTuple):
     topic: str
     msgtype: str
     log_time_ns: int
@@ -289,14 +288,15 @@ class SessionBag:
     def messages(self, topics: Iterable[str] | None = None) -> Iterator[BagMessage]:
         """Messages of ``topics`` (all when None) in log-time order (stable across files)."""
         wanted = None if topics is None else set(topics)
-        streams = []
+        streams = []  # one per storage file, each in log-time order
         for reader in self._readers:
             conns = [c for c in reader.connections if wanted is None or c.topic in wanted]
             if conns:
                 streams.append(reader.messages(connections=conns))
+        merged = streams[0] if len(streams) == 1 else heapq.merge(*streams, key=lambda item: item[1])
         try:
-            for conn, stamp, raw in heapq.merge(*streams, key=lambda item: item[1]):
-                yield BagMessage(conn.topic, conn.msgtype, stamp, bytes(raw))
+            for conn, stamp, raw in merged:
+                yield BagMessage(conn.topic, conn.msgtype, stamp, raw)
         except BagError:
             raise
         except Exception as exc:

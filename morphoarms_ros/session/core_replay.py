@@ -162,9 +162,10 @@ def check_hand_topics(bag: SessionBag, hand_topics: Mapping[str, str]) -> None:
         hint = (f"; PoseStamped topics in the bag: {', '.join(poses)} (remap with "
                 f"--left-topic/--right-topic)") if poses else ""
         raise ReplayError(f"{info.path} has no hand pose topics: missing "
-                          f"{' and '.join(missing)}{hint}")
+                          f"{' and '.join(missing)}{hint}\nwhat the bag holds:\n{info.describe()}")
     if not any(info.topics[t].count for t in hand_topics.values() if t in info.topics):
-        raise ReplayError(f"{info.path}: the hand pose topics hold no messages")
+        raise ReplayError(f"{info.path}: the hand pose topics hold no messages\n"
+                          f"what the bag holds:\n{info.describe()}")
 
 
 def hand_samples(bag: SessionBag, hand_topics: Mapping[str, str],

@@ -147,7 +147,7 @@ def replay_ros(bag_path: str | Path, settings: ReplaySettings, rate: float = DEF
                serial_url: str | None = None,
                on_command: Callable[[CommandEvent], None] | None = None,
                progress: Callable[[float, float], None] | None = None,
-               clock_step: float = 0.01, startup_timeout: float = 30.0,
+               clock_step: float = 0.02, startup_timeout: float = 30.0,
                record: str | Path | None = None) -> RosReplayResult:
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
@@ -278,12 +278,11 @@ def _play(driver: _Driver, messages, start_ns: int, end_ns: int, rate: float,
     next_clock = start_ns
     total = max(1e-9, (end_ns - start_ns) * 1e-9)
     for index, (log_ns, hand, raw) in enumerate(messages):
-        while next_clock < log_ns:  # fill the gap on the clock grid
-            driver.publish_clock(next_clock)
+        while next_clock < log_ns:  # the clock moves on its grid up to the pose
             _sleep_until(wall0 + (next_clock - start_ns) * 1e-9 / rate)
+            driver.publish_clock(next_clock)
             next_clock += step_ns
         _sleep_until(wall0 + (log_ns - start_ns) * 1e-9 / rate)
-        driver.publish_clock(log_ns)
         driver.pose_pubs[hand].publish(raw)
         if progress is not None and index % 200 == 0:
             progress((log_ns - start_ns) * 1e-9, total)
