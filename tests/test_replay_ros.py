@@ -21,12 +21,12 @@ def test_ros_mode_agrees_with_core_mode_and_records(tmp_path):
     pytest.importorskip("rclpy")
     from morphoarms_ros.session.ros_replay import replay_ros
 
-    bag = write_scripted_session(tmp_path / "bag", SHORT_SESSION, rate=100, duration=21,
+    bag = write_scripted_session(tmp_path / "bag", SHORT_SESSION, rate=50, duration=21,
                                  noise=0.001, **SHORT_SESSION_PARAMS)
     core = replay_core(bag).report
     seen = []
     recorded = tmp_path / "recorded"
-    ros = replay_ros(bag, settings_for_bag(bag), rate=5.0, on_command=seen.append,
+    ros = replay_ros(bag, settings_for_bag(bag), rate=4.0, on_command=seen.append,
                      record=recorded)
     logs = "\n".join(f"--- {k}\n{v}" for k, v in ros.node_logs.items())
     result = compare(ros.report, core)

@@ -154,6 +154,8 @@ def replay_ros(bag_path: str | Path, settings: ReplaySettings, rate: float = DEF
 
     if not rate > 0:
         raise ValueError("--rate must be positive")
+    # A replay is a local affair: keep DDS discovery on this machine unless told otherwise.
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     wall_start = time.monotonic()
     with SessionBag(bag_path) as bag:
         check_hand_topics(bag, settings.hand_topics)
@@ -215,6 +217,7 @@ def replay_ros(bag_path: str | Path, settings: ReplaySettings, rate: float = DEF
         # knows the mode before any pose.
         time.sleep(0.3)
         _play(driver, messages, start_ns, end_ns, rate, clock_step, progress)
+        _check_alive(procs)
         # Run on until the gait is idle (as the robot would finish its last primitive).
         t_ns = end_ns
         step_ns = int(clock_step * 1e9)
@@ -235,6 +238,7 @@ def replay_ros(bag_path: str | Path, settings: ReplaySettings, rate: float = DEF
             paced += clock_step / rate
             _sleep_until(paced)
         time.sleep(0.3)
+        _check_alive(procs)
     finally:
         for name, proc in procs.items():
             if proc.poll() is None:
@@ -263,6 +267,14 @@ def replay_ros(bag_path: str | Path, settings: ReplaySettings, rate: float = DEF
                                 serial_sha256=sim.sha.hexdigest() if sim else "",
                                 frames_sent=sim.counts.received if sim else None)
     return RosReplayResult(report, builder.trace, time.monotonic() - wall_start, logs)
+
+
+def _check_alive(procs: dict[str, subprocess.Popen]) -> None:
+    for name, proc in procs.items():
+        if proc.poll() is not None:
+            output = proc.stdout.read() if proc.stdout else ""
+            raise RosReplayError(f"{name} exited with code {proc.returncode} during the "
+                                 f"replay; its output:\n{output[-3000:]}")
 
 
 def _sleep_until(deadline: float) -> None:
