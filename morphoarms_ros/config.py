@@ -49,18 +49,24 @@ def _flatten(prefix: str, value: Any, out: dict[str, Any]) -> None:
         out[prefix] = value
 
 
+def load_yaml(name: str | os.PathLike) -> tuple[Path, Any]:
+    """Read a YAML file (a bare name is looked up in the config folder): (path, document).
+    A missing or malformed file raises ConfigError naming it."""
+    path = config_path(str(name))
+    try:
+        return path, (yaml.safe_load(path.read_text()) or {})
+    except OSError as exc:
+        raise ConfigError(f"cannot read {path}: {exc}") from exc
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path} is not valid YAML: {exc}") from exc
+
+
 def load_node_params(file_name: str | os.PathLike, node_name: str) -> dict[str, Any]:
     """Parameters that ``node_name`` gets from a ROS parameter file, flattened with dots.
 
     ``/**`` values come first and the node's own section overrides them, as in rcl.
     """
-    path = config_path(str(file_name))
-    try:
-        document = yaml.safe_load(path.read_text()) or {}
-    except OSError as exc:
-        raise ConfigError(f"cannot read {path}: {exc}") from exc
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{path} is not valid YAML: {exc}") from exc
+    path, document = load_yaml(file_name)
     if not isinstance(document, dict):
         raise ConfigError(f"{path}: expected a mapping of node names")
     params: dict[str, Any] = {}

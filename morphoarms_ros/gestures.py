@@ -38,9 +38,8 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
 
-import yaml
 
-from morphoarms_ros.config import ConfigError, config_path
+from morphoarms_ros.config import ConfigError, load_yaml
 from morphoarms_ros.vocabulary import ARM_COMMANDS, Mode, check_command
 
 HANDS: tuple[str, ...] = ("left", "right")
@@ -121,13 +120,7 @@ class Bindings:
     @classmethod
     def load(cls, path: str | Path = "bindings.yaml") -> "Bindings":
         """Read a bindings file (name resolved in the config folder, as config_path does)."""
-        resolved = config_path(str(path))
-        try:
-            document = yaml.safe_load(resolved.read_text()) or {}
-        except OSError as exc:
-            raise ConfigError(f"cannot read bindings {resolved}: {exc}") from exc
-        except yaml.YAMLError as exc:
-            raise ConfigError(f"{resolved} is not valid YAML: {exc}") from exc
+        resolved, document = load_yaml(path)
         return cls.from_mapping(document, str(resolved))
 
     def command(self, mode: Mode, hand: str, direction: str) -> str | None:
