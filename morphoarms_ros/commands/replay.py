@@ -18,7 +18,7 @@ def add_replay_arguments(parser: argparse.ArgumentParser) -> None:
                       help="ros mode: sim time per wall time (default 5; core mode always "
                            "runs as fast as it can)")
     pace.add_argument("--fast", action="store_true",
-                      help="ros mode: the highest rate the nodes keep up with here (20)")
+                      help="ros mode: the highest rate the nodes keep up with here (10)")
     parser.add_argument("--profile", choices=("morphogear", "ticks"), default=None,
                         help="wire profile (default: config/bridge.yaml's)")
     parser.add_argument("--serial", metavar="URL", default=None,

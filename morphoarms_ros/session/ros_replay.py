@@ -36,8 +36,9 @@ from morphoarms_ros.session.session_topics import SESSION_TYPES
 
 NODES = ("gesture_node", "gait_node", "serial_bridge_node")
 DEFAULT_RATE = 5.0
-#: --fast: the highest rate at which the three nodes kept up here (2 cores), see docs.
-FAST_RATE = 20.0
+#: --fast: the highest rate at which ros mode stayed within the golden tolerance (0.25 s)
+#: here with both hands at 100 Hz (2 cores); see docs/sessions.md.
+FAST_RATE = 10.0
 
 
 class RosReplayError(RuntimeError):
