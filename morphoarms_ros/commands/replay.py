@@ -116,7 +116,11 @@ def run_replay(args, *, announce_header: str | None = None):
         bar.clear()
         print(f"error: {exc}", file=sys.stderr)
         return None, 1
-    except RuntimeError as exc:  # RosReplayError: the nodes did not come up
+    except Exception as exc:
+        from morphoarms_ros.session.ros_replay import RosReplayError
+
+        if not isinstance(exc, RosReplayError):  # a bug: keep its traceback
+            raise
         bar.clear()
         print(f"error: {exc}", file=sys.stderr)
         return None, 1

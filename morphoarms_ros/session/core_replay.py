@@ -23,7 +23,7 @@ import math
 import struct
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterable, Iterator, Mapping, Sequence
+from typing import Any, Callable, Iterator, Mapping, Sequence
 
 from firmware_bridge.joints import JOINT_NAMES, LimitError
 from firmware_bridge.link import BridgeConfig, BridgeCore, PROFILES
@@ -32,14 +32,14 @@ from morphoarms_ros import topics
 from morphoarms_ros.body_sim import BodySimulator
 from morphoarms_ros.config import load_node_params
 from morphoarms_ros.gait import GaitConfig, GaitEngine
+from morphoarms_ros.gait.primitives import MANIPULATOR_LIMB
 from morphoarms_ros.gestures import GestureConfig, GestureRecognizer
-from morphoarms_ros.session.bags import BagError, BagMessage, SessionBag
+from morphoarms_ros.session.bags import BagError, SessionBag
 from morphoarms_ros.session.metrics import compute_metrics
 from morphoarms_ros.session.picture import SessionTrace
 from morphoarms_ros.session.report import (BodyPose2D, CommandEvent, PrimitiveEvent,
                                            SessionReport)
 from morphoarms_ros.session.session_topics import POSE
-from morphoarms_ros.gait.primitives import MANIPULATOR_LIMB
 from morphoarms_ros.vocabulary import GRIPPER_COMMANDS
 
 #: A bag folder may carry the parameters it was recorded with (a ROS params file); both

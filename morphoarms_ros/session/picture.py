@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Sequence
 
 from morphoarms_ros.session.report import CommandEvent, PrimitiveEvent
 

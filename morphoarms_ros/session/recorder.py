@@ -50,11 +50,12 @@ class SessionRecorder(Node):
         self.writer = BagWriter(Path(out), storage)
         self.counts: dict[str, int] = {}
         self._recording = {}
-        self._discover()
-        self._timer = self.create_timer(DISCOVERY_PERIOD, self._discover)
+        self.discover()
+        self._timer = self.create_timer(DISCOVERY_PERIOD, self.discover)
         self.get_logger().info(f"recording {len(self.topics)} topics into {out} ({storage})")
 
-    def _discover(self) -> None:
+    def discover(self) -> None:
+        """Subscribe to every session topic that has a publisher by now."""
         for topic, msgtype in self.topics.items():
             if topic in self._recording:
                 continue

@@ -213,7 +213,7 @@ def replay_ros(bag_path: str | Path, settings: ReplaySettings, rate: float = DEF
             driver.publish_clock(start_ns)
             time.sleep(0.05)
         if recorder is not None:
-            recorder._discover()
+            recorder.discover()
         # Let the gait publish its first status at the start time, so the gesture node
         # knows the mode before any pose.
         time.sleep(0.3)
