@@ -119,17 +119,41 @@ def _draw_joints(ax, trace: SessionTrace) -> None:
         ax.legend(loc="upper left", fontsize=6, ncol=4)
 
 
+_KIND_COLORS = {"step": "tab:blue", "rotate": "tab:purple", "cancel": "tab:purple",
+                "switch": "tab:gray", "arm": "tab:orange", "gripper": "tab:red"}
+
+
+def _kind_color(name: str) -> str:
+    return _KIND_COLORS.get(name.split("_")[0], "tab:olive")
+
+
 def _draw_timeline(ax, trace: SessionTrace) -> None:
+    switches = [p for p in trace.primitives if p.name == "switch_mode"]
+    for into, back in zip(switches[0::2], switches[1::2] + [None]):
+        end = back.t_start if back else max(p.t_end for p in trace.primitives)
+        ax.axvspan(into.t_end, end, color="gold", alpha=0.15, lw=0)
     for prim in trace.primitives:
-        ax.barh(1, prim.t_end - prim.t_start, left=prim.t_start, height=0.5,
-                color="tab:orange", alpha=0.6, edgecolor="k", lw=0.5)
-    for i, cmd in enumerate(trace.commands):
-        row = 0 if cmd.hand == "right" else 0.35
-        ax.plot([cmd.t], [row], "v" if cmd.accepted else "x",
-                color="tab:green" if cmd.accepted else "tab:red", ms=7)
-        ax.annotate(cmd.command, (cmd.t, row), xytext=(0, 6 + 9 * (i % 2)),
-                    textcoords="offset points", fontsize=6, rotation=35)
-    ax.set_yticks([0, 0.35, 1], ["right hand", "left hand", "primitives"])
-    ax.set_ylim(-0.4, 1.6)
+        width = max(prim.t_end - prim.t_start, 0.15)
+        ax.barh(1, width, left=prim.t_start, height=0.5, color=_kind_color(prim.name),
+                alpha=0.7, edgecolor="k", lw=0.4)
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    handles = [Patch(color=_KIND_COLORS[w], alpha=0.7, label=w)
+               for w in ("step", "rotate", "switch", "arm", "gripper")]
+    handles.append(Patch(color="gold", alpha=0.3, label="manipulation mode"))
+    handles.append(Line2D([], [], marker="x", color="k", ls="", label="refused command"))
+    for cmd in trace.commands:
+        row = 0 if cmd.hand == "right" else 0.45
+        if cmd.accepted:
+            ax.plot([cmd.t], [row], "|", color=_kind_color(cmd.command), ms=12, mew=2)
+        else:
+            ax.plot([cmd.t], [row], "x", color="k", ms=8, mew=2)
+            ax.annotate(f"{cmd.command}: {cmd.reason}", (cmd.t, row), xytext=(4, -11),
+                        textcoords="offset points", fontsize=7)
+    ax.set_yticks([0, 0.45, 1], ["right hand", "left hand", "primitives"])
+    ax.set_ylim(-0.45, 1.45)
     ax.set_xlabel("session time (s)")
     ax.grid(True, axis="x", alpha=0.3)
+    ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.32), ncol=7,
+              fontsize=7, frameon=False)
