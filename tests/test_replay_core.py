@@ -174,3 +174,27 @@ def test_record_round_trip_core(short_bag, tmp_path):
     result = compare(from_outputs, original, time_tolerance=0.05)
     assert result.equal, result.diff
     assert from_outputs.final_body_pose.x == pytest.approx(original.final_body_pose.x, abs=1e-6)
+
+
+def test_occluded_and_garbled_poses_are_counted_and_reported(tmp_path, capsys):
+    from morphoarms_ros.hand_scripts import gesture_trajectory
+    from morphoarms_ros.session.bags import BagWriter, SessionBag
+    from morphoarms_ros.session.scripted import write_hand_bag
+
+    frames = gesture_trajectory([(1.5, "right", "step_forward")], rate=50, duration=4,
+                                dropouts=[(2.5, 2.7, "left")])
+    clean = write_hand_bag(tmp_path / "clean", frames)
+    garbled = tmp_path / "garbled"
+    with SessionBag(clean) as bag, BagWriter(garbled) as writer:
+        for hand in ("left", "right"):
+            writer.add_topic(f"/hand/{hand}/pose", "geometry_msgs/msg/PoseStamped")
+        for index, message in enumerate(bag.messages()):
+            raw = message.raw[:20] if index == 7 else message.raw  # one truncated message
+            writer.write(message.topic, message.log_time_ns, raw)
+    result = replay_core(garbled)
+    assert [c.command for c in result.report.commands] == ["step_forward"]
+    assert len(result.bad_messages) == 1
+    assert result.hand_counters["left"]["invalid_samples"] >= 10  # the NaN occlusion window
+    assert morphoarms(["replay", str(garbled), "--quiet"]) == 0
+    err = capsys.readouterr().err
+    assert "1 hand pose message(s) did not decode" in err and "invalid samples" in err

@@ -125,6 +125,8 @@ def run_replay(args, *, announce_header: str | None = None):
         print(f"error: {exc}", file=sys.stderr)
         return None, 1
     bar.close()
+    for warning in getattr(result, "warnings", lambda: [])():
+        print(f"warning: {warning}", file=sys.stderr)
     return result, None
 
 

@@ -278,6 +278,25 @@ class CoreReplayResult:
     serial_bytes: int
     bridge_goals_rejected: int
     bad_messages: list[str]
+    #: per hand: the recogniser's counters (valid, invalid, out of order, losses ...)
+    hand_counters: dict[str, dict[str, int]] = field(default_factory=dict)
+
+    def warnings(self) -> list[str]:
+        """What a person should know about the input: nothing is dropped silently."""
+        out = []
+        if self.bad_messages:
+            out.append(f"{len(self.bad_messages)} hand pose message(s) did not decode and were "
+                       f"replayed as invalid samples; first: {self.bad_messages[0]}")
+        for hand, counts in self.hand_counters.items():
+            skipped = {k: v for k, v in counts.items()
+                       if k in ("invalid_samples", "out_of_order", "clock_resets", "losses") and v}
+            if skipped:
+                out.append(f"{hand} hand: " + ", ".join(f"{v} {k.replace('_', ' ')}"
+                                                       for k, v in skipped.items()))
+        if self.bridge_goals_rejected:
+            out.append(f"the bridge refused {self.bridge_goals_rejected} joint goal set(s) "
+                       "(out of limits or not encodable)")
+        return out
 
 
 class CorePipeline:
@@ -455,5 +474,8 @@ def replay_core(bag_path: str | Path, settings: ReplaySettings | None = None,
     if progress is not None:
         progress(duration, duration)
     report = pipeline.report(str(bag_path), duration)
+    from dataclasses import asdict
+
+    counters = {hand: asdict(pipeline.gesture.counters(hand)) for hand in settings.hand_topics}
     return CoreReplayResult(report, pipeline.trace or SessionTrace(), pipeline.serial_bytes,
-                            pipeline.goals_rejected, bad)
+                            pipeline.goals_rejected, bad, counters)
