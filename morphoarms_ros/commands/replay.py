@@ -74,6 +74,9 @@ def run_replay(args, *, announce_header: str | None = None):
         print("error: --serial applies to --mode ros (core mode has its own STM32 simulator)",
               file=sys.stderr)
         return None, 2
+    if args.mode == "core" and (args.rate is not None or args.fast):
+        print("note: core mode runs as fast as it can; --rate/--fast pace ros mode only",
+              file=sys.stderr)
     if args.record and Path(args.record).exists():
         print(f"error: {args.record} exists already; choose a new folder for --record",
               file=sys.stderr)
