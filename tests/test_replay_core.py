@@ -198,3 +198,14 @@ def test_occluded_and_garbled_poses_are_counted_and_reported(tmp_path, capsys):
     assert morphoarms(["replay", str(garbled), "--quiet"]) == 0
     err = capsys.readouterr().err
     assert "1 hand pose message(s) did not decode" in err and "invalid samples" in err
+
+
+def test_demo_command_core_mode_prints_summary_and_picture(tmp_path, capsys):
+    picture, report = tmp_path / "demo.png", tmp_path / "demo.json"
+    assert morphoarms(["demo", "--mode", "core", "--picture", str(picture),
+                       "--json", str(report)]) == 0
+    out = capsys.readouterr().out
+    assert "step_forward     rejected: busy" in out  # commands as they happen
+    assert "summary" in out and "metrics:" in out and "trials 2" in out
+    assert f"picture: {picture}" in out and picture.stat().st_size > 20_000
+    assert "match the golden report" in out
