@@ -23,7 +23,7 @@ gait_node:
     step:
       sweep_angle: 0.5235987755982988  # Shoulder extreme of the supporting limbs during a step (rad)
       lead_lift: 0.17453292519943295  # Upper-arm raise of the leading and trailing limbs during the sweep (rad)
-      xi_formula: "straight"  # Lift compensation: paper, corrected (authors' later code) or straight (exact chord)
+      xi_formula: "paper"  # Lift compensation: paper, corrected (authors' later code) or straight (exact chord)
     rotation:
       angle: 0.5235987755982988  # Shoulder rotation of a turn in place (rad)
     lift:

@@ -56,12 +56,13 @@ def test_rotation_turns_the_body_in_place(word, sign):
     assert math.hypot(motion.forward, motion.lateral) < 0.002
 
 
-def test_the_straight_xi_keeps_the_supporting_feet_still_and_the_paper_beats_the_correction():
+def test_the_paper_xi_beats_the_correction_and_the_exact_one_keeps_the_feet_still():
     slip = {f: run("step_forward", CONFIG.with_changes(step__xi_formula=f)).slip
             for f in ("paper", "corrected", "straight")}
     assert slip["straight"] < 0.25 * slip["paper"]
     assert slip["paper"] < slip["corrected"]
-    assert CONFIG["step.xi_formula"] == "straight"
+    # Of the two published formulas the paper's is the straighter: it is the default.
+    assert CONFIG["step.xi_formula"] == "paper"
 
 
 def test_slip_is_counted_when_the_feet_cannot_all_hold():

@@ -115,7 +115,9 @@ def test_step_sequence(word, leading):
         pose = trajectory.sample(t0 + (t1 - t0) * i / 20)
         for limb in side:  # forearm vertical, body lifted (upper arm lower than in stance)
             assert pose[f"{limb}_upper_arm"] + pose[f"{limb}_forearm"] == pytest.approx(-math.pi / 2)
-            assert pose[f"{limb}_upper_arm"] < STANCE["upper_arm"] - 1e-4
+            assert pose[f"{limb}_upper_arm"] <= STANCE["upper_arm"] + 1e-9
+            if 5 <= i <= 15:  # xi grows from 0 at the extremes (quadratically for the paper's)
+                assert pose[f"{limb}_upper_arm"] < STANCE["upper_arm"] - 1e-4
         for limb in (leading, opposite):
             assert pose[f"{limb}_upper_arm"] > STANCE["upper_arm"]
     # Outside the sweep at most one limb is off the ground at a time.

@@ -8,6 +8,7 @@ from pathlib import Path
 
 from morphoarms_ros.cli import main as morphoarms
 from morphoarms_ros.session.core_replay import replay_core
+from morphoarms_ros.session.metrics import clock, format_metrics
 from morphoarms_ros.session.scripted import (SHORT_SESSION, SHORT_SESSION_PARAMS,
                                              write_scripted_session)
 
@@ -24,8 +25,11 @@ def test_metrics_table_over_sessions(tmp_path, capsys):
     assert morphoarms(["metrics", str(DEMO_BAG), str(short), str(recorded),
                        "--json", str(out_json)]) == 0
     out = capsys.readouterr().out
-    assert f"{DEMO_BAG} (core replay): experiment 1:29" in out
-    assert f"{recorded} (recorded /gait_status): experiment 1:29" in out
+    golden = json.loads((DEMO_BAG.parent / "golden.json").read_text())["metrics"]
+    expected = format_metrics(golden)
+    # The replay and the recording of what the nodes published give the same figures.
+    assert f"{DEMO_BAG} (core replay): {expected}" in out
+    assert f"{recorded} (recorded /gait_status): experiment {clock(golden['experiment_time'])}" in out
     lines = out.splitlines()
     header = next(i for i, line in enumerate(lines) if line.startswith("session"))
     assert "walk to goal" in lines[header] and "trials" in lines[header]

@@ -54,7 +54,7 @@ GAIT_PARAMETERS: tuple[GaitParameter, ...] = (
     GaitParameter("step.lead_lift", 10 * _DEG,
                   "Upper-arm raise of the leading and trailing limbs during the sweep (rad)",
                   (0.0, math.pi / 4)),
-    GaitParameter("step.xi_formula", "straight",
+    GaitParameter("step.xi_formula", "paper",
                   "Lift compensation: paper, corrected (authors' later code) or straight (exact chord)",
                   choices=XI_FORMULAS),
     GaitParameter("rotation.angle", 30 * _DEG, "Shoulder rotation of a turn in place (rad)",
