@@ -3,7 +3,10 @@
 # morphoarms_msgs interfaces built by rosidl into it, and this project installed editable.
 # Called by `make setup`; each step is skipped when its inputs have not changed.
 set -euo pipefail
-cd "$(dirname "$0")/.."
+# The repository root, found with bash alone (nothing else is assumed to be installed yet).
+here=${BASH_SOURCE[0]}
+[[ $here == */* ]] || here=./$here
+cd "${here%/*}/.." || exit 1
 ROOT=$PWD
 VENV=$ROOT/.venv
 BUILD=$VENV/build/morphoarms_msgs
