@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Mapping
 
 LIMBS: tuple[str, ...] = ("front", "right", "back", "left")
@@ -89,14 +90,21 @@ class JointLimits:
     def __getitem__(self, joint: str) -> tuple[float, float]:
         return self.limits[joint]
 
+    @cached_property
+    def _bounds(self) -> dict[str, tuple[float, float]]:
+        """Per joint, the limits widened by LIMIT_TOLERANCE (computed once)."""
+        return {joint: (lo - LIMIT_TOLERANCE, hi + LIMIT_TOLERANCE)
+                for joint, (lo, hi) in self.limits.items()}
+
     def check(self, joint: str, angle: float) -> None:
         """Raise LimitError unless ``angle`` is a finite value within ``joint``'s limits."""
-        if joint not in self.limits:
+        bounds = self._bounds.get(joint)
+        if bounds is None:
             raise LimitError(joint, "unknown joint")
         if not isinstance(angle, (int, float)) or not math.isfinite(angle):
             raise LimitError(joint, f"goal {angle!r} is not a finite number")
-        lo, hi = self.limits[joint]
-        if not (lo - LIMIT_TOLERANCE <= angle <= hi + LIMIT_TOLERANCE):
+        if not (bounds[0] <= angle <= bounds[1]):
+            lo, hi = self.limits[joint]
             raise LimitError(
                 joint, f"goal {angle:.6f} rad is outside the limits [{lo:.6f}, {hi:.6f}]")
 

@@ -201,6 +201,12 @@ class BridgeCore:
         self.started = False
         self.startups = 0
         self._goals: dict[str, float] = {}
+        #: The servo value (morphogear degrees or ticks) of each goal in ``_goals``,
+        #: computed once when the goal was validated.
+        self._values: dict[str, int] = {}
+        #: joint -> (angle, servo value) of the latest float goal that passed validation:
+        #: the same angle again needs neither the limit check nor the conversion.
+        self._validated: dict[str, tuple[float, int]] = {}
         self._sent_goals: dict[str, float] = {}
         self._dirty = False
         self._last_goal_t = -math.inf
@@ -250,21 +256,47 @@ class BridgeCore:
         ``stats.goals_rejected``) if any joint is unknown, not finite, outside its limits or
         its servo's range: then none of the message is kept."""
         try:
-            self.validate(goals)
+            values = self._servo_values(goals)
         except LimitError:
             self.stats.goals_rejected += 1
             raise
-        self._goals.update({name: float(angle) for name, angle in goals.items()})
+        for name, angle in goals.items():
+            self._goals[name] = float(angle)
+        self._values.update(values)
         self._dirty = True
 
     def validate(self, goals: Mapping[str, float]) -> None:
         """LimitError unless every goal is encodable within limits; changes nothing."""
-        self.limits.check_all(goals)
+        self._servo_values(goals)
+
+    def _servo_values(self, goals: Mapping[str, float]) -> dict[str, int]:
+        """{joint: servo value} for ``goals``: all are checked against the limits first,
+        then converted (LimitError if a value is outside its servo's range). A float goal
+        equal to the last one validated for its joint reuses that result."""
+        validated = self._validated
+        values: dict[str, int] = {}
+        fresh: dict[str, float] = {}
         for name, angle in goals.items():
-            if self.profile == "morphogear":
-                self.config.morphogear.servo_value(name, angle, self.limits)
+            known = validated.get(name)
+            if type(angle) is float and known is not None and known[0] == angle:
+                values[name] = known[1]
             else:
-                self.config.ticks.joints[name].to_ticks(angle)
+                fresh[name] = angle
+        if not fresh:
+            return values
+        self.limits.check_all(fresh)
+        if self.profile == "morphogear":
+            convert = self.config.morphogear.servo_value_within_limits
+            for name, angle in fresh.items():
+                values[name] = convert(name, angle)
+        else:
+            joints = self.config.ticks.joints
+            for name, angle in fresh.items():
+                values[name] = joints[name].to_ticks(angle)
+        for name, angle in fresh.items():
+            if type(angle) is float:
+                validated[name] = (angle, values[name])
+        return values
 
     def on_reply_bytes(self, data: bytes, t: float) -> list[Frame]:
         """Feed bytes read from the port; returns the valid frames and accounts for them."""
@@ -371,18 +403,19 @@ class BridgeCore:
         if not changed:
             return []
         frames = []
+        values = self._values  # validated and converted by set_goals
         if self.profile == "ticks":
-            goal = ticks.encode_goal(self.config.ticks.goal_ticks(changed), self._next_seq())
+            calibration = self.config.ticks.joints
+            goal = ticks.encode_goal({calibration[n].servo_id: values[n] for n in changed},
+                                     self._next_seq())
             frames.append((goal, ticks.GOAL, changed))
         else:
             mg = self.config.morphogear
-            for joints, encode, cmd in ((mg.mx_joints, mg.mx_values, morphogear.SET_MX),
-                                        (mg.ax_joints, mg.ax_values, morphogear.SET_AX)):
+            for joints, encode, cmd in ((mg.mx_joints, morphogear.encode_mx, morphogear.SET_MX),
+                                        (mg.ax_joints, morphogear.encode_ax, morphogear.SET_AX)):
                 if any(n in changed for n in joints) and all(n in self._goals for n in joints):
                     part = {n: self._goals[n] for n in joints}
-                    frame = (morphogear.encode_mx if cmd == morphogear.SET_MX
-                             else morphogear.encode_ax)(encode(part, self.limits))
-                    frames.append((frame, cmd, part))
+                    frames.append((encode([values[n] for n in joints]), cmd, part))
         for _, _, part in frames:
             self._sent_goals.update(part)
         return frames

@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 import struct
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Mapping, Sequence
 
 from firmware_bridge.codec import DecoderCounts, Frame
@@ -114,7 +115,7 @@ class MorphogearCalibration:
         elif sorted(self.speed_order) != sorted(self.default_speed_order()):
             raise ValueError("speed_order must list each of the 16 joints once")
 
-    @property
+    @cached_property
     def limb_of_slot(self) -> tuple[str, ...]:
         inverse = {slot: limb for limb, slot in self.slots.items()}
         return tuple(inverse[slot] for slot in range(4))
@@ -124,27 +125,43 @@ class MorphogearCalibration:
         return tuple(joint_name(l, k) for l in limbs for k in LIMB_KINDS) + tuple(
             joint_name(l, "gripper") for l in limbs)
 
-    @property
+    @cached_property
     def mx_joints(self) -> tuple[str, ...]:
         """The 12 joints of a 0x01 frame, in wire order."""
         return tuple(joint_name(l, k) for l in self.limb_of_slot for k in LIMB_KINDS)
 
-    @property
+    @cached_property
     def ax_joints(self) -> tuple[str, ...]:
         return tuple(joint_name(l, "gripper") for l in self.limb_of_slot)
+
+    @cached_property
+    def _conversions(self) -> dict[str, tuple[int, int, tuple[int, int]]]:
+        """Per joint: (constant c, sign of the angle, the servo's degree range)."""
+        table = {}
+        for limb, slot in self.slots.items():
+            for index, kind in enumerate(LIMB_KINDS):
+                table[joint_name(limb, kind)] = (self.mx_constants[slot][index], _MX_SIGNS[kind],
+                                                 MX_DEGREE_RANGE)
+            table[joint_name(limb, "gripper")] = (self.ax_constants[slot], 1, AX_DEGREE_RANGE)
+        return table
 
     def servo_value(self, joint: str, angle: float, limits: JointLimits) -> int:
         """The whole-degree servo value for one joint; LimitError if the goal is outside
         the joint's limits or the value outside the servo's range."""
         limits.check(joint, angle)
-        limb, kind = split_joint_name(joint)
-        slot = self.slots[limb]
-        if kind == "gripper":
-            value = self.ax_constants[slot] + degrees(angle)
-            _check_range(joint, value, AX_DEGREE_RANGE)
-        else:
-            value = self.mx_constants[slot][LIMB_KINDS.index(kind)] + _MX_SIGNS[kind] * degrees(angle)
-            _check_range(joint, value, MX_DEGREE_RANGE)
+        return self.servo_value_within_limits(joint, angle)
+
+    def servo_value_within_limits(self, joint: str, angle: float) -> int:
+        """:meth:`servo_value` for a goal already checked against the joint limits (the
+        bridge checks a whole message first); LimitError if outside the servo's range."""
+        conversion = self._conversions.get(joint)
+        if conversion is None:
+            split_joint_name(joint)  # ValueError: unknown joint
+            raise ValueError(f"unknown joint {joint!r}")
+        constant, sign, bounds = conversion
+        value = constant + sign * degrees(angle)
+        if not bounds[0] <= value <= bounds[1]:
+            _check_range(joint, value, bounds)
         return value
 
     def _values(self, joints: Sequence[str], goals: Mapping[str, float], limits: JointLimits,

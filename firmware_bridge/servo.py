@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cached_property, lru_cache
 from pathlib import Path
 from typing import Mapping
 
@@ -41,7 +41,7 @@ class ServoModel:
     max_tick: int
     speed_unit_rpm: float
 
-    @property
+    @cached_property
     def rad_per_tick(self) -> float:
         return math.radians(self.span_deg) / self.ticks
 
