@@ -101,6 +101,7 @@ class Stm32Sim:
         self._last_rx = None
         self._last_step = None
         self._random = random.Random(seed)
+        self._rates_cache: tuple[tuple, list[tuple[float, float]]] | None = None
 
     # -- the wire -----------------------------------------------------------------------
     def receive(self, data: bytes, t: float) -> list[Frame]:
@@ -153,14 +154,29 @@ class Stm32Sim:
         self._watchdog(t)
         if not self.torque_on or dt == 0.0:
             return
+        goals, positions = self.goals, self.positions
+        for i, (speed_deg, per_unit) in enumerate(self._rates()):
+            step = speed_deg * dt / per_unit
+            error = goals[i] - positions[i]
+            positions[i] = goals[i] if abs(error) <= step else \
+                positions[i] + math.copysign(step, error)
+
+    def _rates(self) -> list[tuple[float, float]]:
+        """Per servo (degrees per second, degrees per position unit), recomputed only when
+        the speeds, the models or the speed configuration change."""
+        key = (tuple(self.speeds), tuple(self.models), self.config.max_speed_deg_s,
+               self.config.speed_scale)
+        cached = self._rates_cache
+        if cached is not None and cached[0] == key:
+            return cached[1]
+        rates = []
         for i, model in enumerate(self.models):
             speed_deg = (self.speeds[i] * model.speed_unit_rpm * 6.0 if self.speeds[i]
                          else self.config.max_speed_deg_s) * self.config.speed_scale
             per_unit = 1.0 if self.profile == "morphogear" else math.degrees(model.rad_per_tick)
-            step = speed_deg * dt / per_unit
-            error = self.goals[i] - self.positions[i]
-            self.positions[i] = self.goals[i] if abs(error) <= step else \
-                self.positions[i] + math.copysign(step, error)
+            rates.append((speed_deg, per_unit))
+        self._rates_cache = (key, rates)
+        return rates
 
     def present(self) -> list[int]:
         return [int(round(p)) for p in self.positions]

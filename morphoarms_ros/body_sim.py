@@ -12,8 +12,8 @@ import math
 from dataclasses import dataclass, field
 from typing import Iterable, Mapping
 
-from firmware_bridge.joints import LIMBS
-from morphoarms_ros.kinematics import LimbGeometry, feet_positions
+from firmware_bridge.joints import LIMBS, joint_name
+from morphoarms_ros.kinematics import LIMB_DIRECTIONS, LimbGeometry, feet_positions, shoulder_position
 
 
 @dataclass(frozen=True)
@@ -59,6 +59,27 @@ class BodySimulator:
         self._anchors: dict[str, tuple[float, float]] = {}
         self.slip: dict[str, float] = {limb: 0.0 for limb in LIMBS}
         self.path_length = 0.0
+        #: Per limb, what forward kinematics needs that does not depend on the angles.
+        self._limbs = tuple(
+            (limb, joint_name(limb, "shoulder"), joint_name(limb, "upper_arm"),
+             joint_name(limb, "forearm"), LIMB_DIRECTIONS[limb], shoulder_position(limb, self.geometry))
+            for limb in LIMBS)
+
+    def _feet(self, joints: Mapping[str, float]) -> dict[str, tuple[float, float, float]]:
+        """kinematics.feet_positions as plain tuples (the same arithmetic, term by term)."""
+        g = self.geometry
+        link, upper_arm, forearm = g.shoulder_link, g.upper_arm, g.forearm
+        cos, sin = math.cos, math.sin
+        feet = {}
+        for limb, shoulder_j, upper_j, fore_j, direction, base in self._limbs:
+            upper = joints[upper_j]
+            both = upper + joints[fore_j]
+            reach = link + upper_arm * cos(upper) + forearm * cos(both)
+            height = upper_arm * sin(upper) + forearm * sin(both)
+            heading = direction + joints[shoulder_j]
+            feet[limb] = (base.x + reach * cos(heading), base.y + reach * sin(heading),
+                          base.z + height)
+        return feet
 
     @property
     def feet_in_contact(self) -> tuple[str, ...]:
@@ -69,24 +90,30 @@ class BodySimulator:
         return pose.x + c * x - s * y, pose.y + s * x + c * y
 
     def update(self, joints: Mapping[str, float], t: float) -> BodyPose:
-        feet = feet_positions(joints, self.geometry)
-        lowest = min(p.z for p in feet.values())
-        contact = [limb for limb in LIMBS if feet[limb].z <= lowest + self.contact_tolerance]
-        held = [limb for limb in contact if limb in self._anchors]
+        feet = self._feet(joints)
+        lowest = min(p[2] for p in feet.values())
+        top = lowest + self.contact_tolerance
+        contact = [limb for limb in LIMBS if feet[limb][2] <= top]
+        previous = self._anchors
+        held = [limb for limb in contact if limb in previous]
         pose = self.pose
         if held:
-            x, y, yaw = _fit([(feet[l].x, feet[l].y) for l in held],
-                             [self._anchors[l] for l in held], pose.yaw)
+            x, y, yaw = _fit([(feet[l][0], feet[l][1]) for l in held],
+                             [previous[l] for l in held], pose.yaw)
             pose = BodyPose(x, y, yaw, -lowest, t)
         else:
             pose = BodyPose(pose.x, pose.y, pose.yaw, -lowest, t)
         self.path_length += math.hypot(pose.x - self.pose.x, pose.y - self.pose.y)
         anchors = {}
+        c, s = math.cos(pose.yaw), math.sin(pose.yaw)
+        px, py = pose.x, pose.y
+        slip = self.slip
         for limb in contact:
-            where = self._to_world(feet[limb].x, feet[limb].y, pose)
-            if limb in self._anchors:
-                old = self._anchors[limb]
-                self.slip[limb] += math.hypot(where[0] - old[0], where[1] - old[1])
+            fx, fy, _ = feet[limb]
+            where = (px + c * fx - s * fy, py + s * fx + c * fy)  # _to_world
+            old = previous.get(limb)
+            if old is not None:
+                slip[limb] += math.hypot(where[0] - old[0], where[1] - old[1])
             anchors[limb] = where
         self._anchors = anchors
         self.pose = pose
