@@ -224,20 +224,23 @@ class SessionBag:
 
     def _build_types(self, notes: list[str]) -> None:
         from rosbags.interfaces import MessageDefinitionFormat
-        from rosbags.typesys import get_types_from_msg, get_typestore, Stores
+        from rosbags.typesys import get_types_from_msg
 
         base = session_typestore()
-        store = get_typestore(Stores.EMPTY)
-        store.register(base.fielddefs)
+        # Registering the session types on a store of our own takes a tenth of a second:
+        # done here only when a stored definition must be tried, else at the first decode.
+        store = None
         for conn in self._connections:
             if conn.msgtype in self._types:
                 continue
-            if conn.msgtype in store.fielddefs:
+            if conn.msgtype in (base if store is None else store).fielddefs:
                 self._types[conn.msgtype] = ""
                 continue
             if conn.msgdef.format != MessageDefinitionFormat.MSG or not conn.msgdef.data:
                 self._types[conn.msgtype] = "unknown type and no usable stored definition"
                 continue
+            if store is None:
+                store = self._session_store()
             try:
                 store.register(_types_from_stored(conn.msgdef.data, conn.msgtype))
                 store.get_msgdef(conn.msgtype)
@@ -249,6 +252,16 @@ class SessionBag:
         bad = sorted(t for t, p in self._types.items() if p)
         if bad:
             notes.append(f"{len(bad)} type(s) cannot be decoded: {', '.join(bad)}")
+
+    @staticmethod
+    def _session_store():
+        """A store of our own (stored definitions get registered on it) with the session
+        types."""
+        from rosbags.typesys import Stores, get_typestore
+
+        store = get_typestore(Stores.EMPTY)
+        store.register(session_typestore().fielddefs)
+        return store
 
     def _summarise(self, version, notes) -> BagInfo:
         counts: dict[str, int] = {}
@@ -309,6 +322,8 @@ class SessionBag:
         if not self.can_decode(message.msgtype):
             raise BagError(f"{message.topic}: cannot decode {message.msgtype}: "
                            f"{self._types.get(message.msgtype, 'not in this bag')}")
+        if self._typestore is None:
+            self._typestore = self._session_store()
         try:
             return self._typestore.deserialize_cdr(message.raw, message.msgtype)
         except Exception as exc:
