@@ -32,10 +32,13 @@ def _fit(body: list[tuple[float, float]], world: list[tuple[float, float]],
     """Least-squares yaw and translation mapping ``body`` points onto ``world`` points
     (2-D Kabsch); with one point the yaw is kept."""
     n = len(body)
-    bx = sum(p[0] for p in body) / n
-    by = sum(p[1] for p in body) / n
-    wx = sum(q[0] for q in world) / n
-    wy = sum(q[1] for q in world) / n
+    bx = by = wx = wy = 0  # summed in order, as sum() does
+    for (px, py), (qx, qy) in zip(body, world):
+        bx += px
+        by += py
+        wx += qx
+        wy += qy
+    bx, by, wx, wy = bx / n, by / n, wx / n, wy / n
     if n >= 2:
         dot = cross = 0.0
         for (px, py), (qx, qy) in zip(body, world):

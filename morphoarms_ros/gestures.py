@@ -124,7 +124,9 @@ class Bindings:
         return cls.from_mapping(document, str(resolved))
 
     def command(self, mode: Mode, hand: str, direction: str) -> str | None:
-        return self.table.get((Mode(mode), hand), {}).get(direction)
+        if type(mode) is not Mode:
+            mode = Mode(mode)
+        return self.table.get((mode, hand), {}).get(direction)
 
     def direction_of(self, hand: str, command: str, mode: Mode | None = None) -> str | None:
         """The direction ``hand`` must reach to give ``command`` (in ``mode``, or in any)."""
@@ -409,8 +411,11 @@ class GestureRecognizer:
         frame (m), None or non-finite for an invalid sample. Returns the commands that
         fire now (usually none, at most one). Raises ValueError for an unknown hand or mode
         (programming errors, not input noise)."""
-        state = self._hands[check_hand(hand)]
-        mode = Mode(mode)
+        state = self._hands.get(hand)
+        if state is None:
+            state = self._hands[check_hand(hand)]
+        if type(mode) is not Mode:
+            mode = Mode(mode)
         config = self.config
         if not math.isfinite(t):
             state.counters.invalid_samples += 1

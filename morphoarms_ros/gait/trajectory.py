@@ -48,7 +48,12 @@ class Path:
     def at(self, s: float) -> Vector:
         if self.curve is not None:
             return self.curve(s)
-        return tuple(a + (b - a) * s for a, b in zip(self.start, self.end))
+        return tuple([a + d * s for a, d in zip(self.start, self._deltas)])
+
+    @functools.cached_property
+    def _deltas(self) -> Vector:
+        """end - start, per joint (a line's direction, computed once)."""
+        return tuple(b - a for a, b in zip(self.start, self.end))
 
     @functools.cached_property
     def _curve_points(self) -> list[Vector]:
