@@ -244,6 +244,11 @@ def upper_arm_loads(frame: Frame, calibration: MorphogearCalibration) -> dict[st
             for limb, offset in zip(calibration.limb_of_slot, UPPER_ARM_LOAD_OFFSETS)}
 
 
+#: The LEN values a frame of each command may have (DATA_LENGTHS + 2; 2 for any command).
+_ACK_LEN = frozenset({2})
+_LENS = {cmd: frozenset(n + 2 for n in lengths) | _ACK_LEN for cmd, lengths in DATA_LENGTHS.items()}
+
+
 class Decoder:
     """Incremental decoder: ``feed(bytes)`` returns the complete valid frames found so far.
 
@@ -275,14 +280,14 @@ class Decoder:
             if len(buffer) < 4:
                 break
             length, cmd = buffer[2], buffer[3]
-            if length != 2 and (length - 2) not in DATA_LENGTHS.get(cmd, ()):
+            if length not in _LENS.get(cmd, _ACK_LEN):
                 counts.bytes_discarded += 1
                 del buffer[:1]
                 continue
             end = length + 3
             if len(buffer) < end:
                 break
-            data_bytes = bytes(buffer[4:end - 1])
+            data_bytes = bytes(buffer[4:end - 1]) if length > 2 else b""
             if buffer[end - 1] != checksum(length, cmd, data_bytes):
                 counts.checksum_errors += 1
                 counts.bytes_discarded += 1

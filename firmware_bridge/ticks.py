@@ -169,6 +169,11 @@ def speeds_of(frame: Frame) -> dict[int, int]:
     return _unmasked(frame.data)
 
 
+#: Every (CMD, LEN) pair _length_plausible accepts.
+_PLAUSIBLE = frozenset((cmd, length) for cmd in range(256) for length in range(256)
+                       if _length_plausible(cmd, length))
+
+
 class Decoder:
     """Incremental decoder: ``feed(bytes)`` returns the complete valid frames found so far.
 
@@ -199,7 +204,7 @@ class Decoder:
             if len(buffer) < 5:
                 break
             cmd, seq, length = buffer[2], buffer[3], buffer[4]
-            if not _length_plausible(cmd, length) or (
+            if (cmd, length) not in _PLAUSIBLE or (
                     len(buffer) >= 7 and cmd in (GOAL, SPEEDS)
                     and _masked_length(buffer[5:7], 2) != length):
                 counts.bytes_discarded += 1
@@ -210,7 +215,10 @@ class Decoder:
                 break
             payload = bytes(buffer[5:5 + length])
             crc = buffer[end - 2] | buffer[end - 1] << 8
-            if crc != crc16(buffer[2:5 + length]) or not payload_is_valid(cmd, payload):
+            # binascii.crc_hqx is crc16(). Of payload_is_valid only a TORQUE's value is
+            # left to check: _PLAUSIBLE fixed the other lengths, the mask a GOAL's.
+            if crc != binascii.crc_hqx(buffer[2:5 + length], 0xFFFF) or (
+                    cmd == TORQUE and payload[0] > 1):
                 counts.checksum_errors += 1
                 counts.bytes_discarded += 1
                 del buffer[:1]
