@@ -260,8 +260,7 @@ class BridgeCore:
         except LimitError:
             self.stats.goals_rejected += 1
             raise
-        for name, angle in goals.items():
-            self._goals[name] = float(angle)
+        self._goals.update(zip(goals, map(float, goals.values())))
         self._values.update(values)
         self._dirty = True
 
@@ -287,15 +286,14 @@ class BridgeCore:
         self.limits.check_all(fresh)
         if self.profile == "morphogear":
             convert = self.config.morphogear.servo_value_within_limits
-            for name, angle in fresh.items():
-                values[name] = convert(name, angle)
         else:
             joints = self.config.ticks.joints
-            for name, angle in fresh.items():
-                values[name] = joints[name].to_ticks(angle)
-        for name, angle in fresh.items():
+            convert = lambda name, angle: joints[name].to_ticks(angle)  # noqa: E731
+        converted = [(name, angle, convert(name, angle)) for name, angle in fresh.items()]
+        for name, angle, value in converted:  # all converted: remember them
+            values[name] = value
             if type(angle) is float:
-                validated[name] = (angle, values[name])
+                validated[name] = (angle, value)
         return values
 
     def on_reply_bytes(self, data: bytes, t: float) -> list[Frame]:
@@ -413,7 +411,8 @@ class BridgeCore:
             mg = self.config.morphogear
             for joints, encode, cmd in ((mg.mx_joints, morphogear.encode_mx, morphogear.SET_MX),
                                         (mg.ax_joints, morphogear.encode_ax, morphogear.SET_AX)):
-                if any(n in changed for n in joints) and all(n in self._goals for n in joints):
+                if (not changed.keys().isdisjoint(joints)
+                        and all(map(self._goals.__contains__, joints))):
                     part = {n: self._goals[n] for n in joints}
                     frames.append((encode([values[n] for n in joints]), cmd, part))
         for _, _, part in frames:

@@ -13,7 +13,8 @@ from dataclasses import dataclass, field
 from typing import Iterable, Mapping
 
 from firmware_bridge.joints import LIMBS, joint_name
-from morphoarms_ros.kinematics import LIMB_DIRECTIONS, LimbGeometry, feet_positions, shoulder_position
+from morphoarms_ros.kinematics import (LIMB_DIRECTIONS, LimbGeometry, feet_positions,
+                                       shoulder_position)
 
 
 @dataclass(frozen=True)
@@ -65,7 +66,8 @@ class BodySimulator:
         #: Per limb, what forward kinematics needs that does not depend on the angles.
         self._limbs = tuple(
             (limb, joint_name(limb, "shoulder"), joint_name(limb, "upper_arm"),
-             joint_name(limb, "forearm"), LIMB_DIRECTIONS[limb], shoulder_position(limb, self.geometry))
+             joint_name(limb, "forearm"), LIMB_DIRECTIONS[limb],
+             shoulder_position(limb, self.geometry))
             for limb in LIMBS)
 
     def _feet(self, joints: Mapping[str, float]) -> dict[str, tuple[float, float, float]]:
