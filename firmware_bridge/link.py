@@ -204,9 +204,6 @@ class BridgeCore:
         #: The servo value (morphogear degrees or ticks) of each goal in ``_goals``,
         #: computed once when the goal was validated.
         self._values: dict[str, int] = {}
-        #: joint -> (angle, servo value) of the latest float goal that passed validation:
-        #: the same angle again needs neither the limit check nor the conversion.
-        self._validated: dict[str, tuple[float, int]] = {}
         self._sent_goals: dict[str, float] = {}
         self._dirty = False
         self._last_goal_t = -math.inf
@@ -269,32 +266,21 @@ class BridgeCore:
         self._servo_values(goals)
 
     def _servo_values(self, goals: Mapping[str, float]) -> dict[str, int]:
-        """{joint: servo value} for ``goals``: all are checked against the limits first,
-        then converted (LimitError if a value is outside its servo's range). A float goal
-        equal to the last one validated for its joint reuses that result."""
-        validated = self._validated
-        values: dict[str, int] = {}
-        fresh: dict[str, float] = {}
-        for name, angle in goals.items():
-            known = validated.get(name)
-            if type(angle) is float and known is not None and known[0] == angle:
-                values[name] = known[1]
-            else:
-                fresh[name] = angle
+        """{joint: servo value} for the goals that differ from the goals held: those are
+        all checked against the limits first, then converted (LimitError if a value is
+        outside its servo's range). A float goal equal to the one held for its joint was
+        validated and converted when it was set (``_values``)."""
+        held = self._goals
+        fresh = {name: angle for name, angle in goals.items()
+                 if type(angle) is not float or held.get(name) != angle}
         if not fresh:
-            return values
+            return {}
         self.limits.check_all(fresh)
         if self.profile == "morphogear":
             convert = self.config.morphogear.servo_value_within_limits
-        else:
-            joints = self.config.ticks.joints
-            convert = lambda name, angle: joints[name].to_ticks(angle)  # noqa: E731
-        converted = [(name, angle, convert(name, angle)) for name, angle in fresh.items()]
-        for name, angle, value in converted:  # all converted: remember them
-            values[name] = value
-            if type(angle) is float:
-                validated[name] = (angle, value)
-        return values
+            return {name: convert(name, angle) for name, angle in fresh.items()}
+        joints = self.config.ticks.joints
+        return {name: joints[name].to_ticks(angle) for name, angle in fresh.items()}
 
     def on_reply_bytes(self, data: bytes, t: float) -> list[Frame]:
         """Feed bytes read from the port; returns the valid frames and accounts for them."""

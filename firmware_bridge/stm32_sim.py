@@ -122,6 +122,8 @@ class Stm32Sim:
     def output(self, t: float) -> bytes:
         """Reply bytes due by ``t`` (delayed replies wait their turn)."""
         self.step(t)
+        if not self._out:
+            return b""
         due = [b for when, b in self._out if when <= t]
         self._out = [(when, b) for when, b in self._out if when > t]
         return b"".join(due)

@@ -132,6 +132,8 @@ def settings_for_bag(bag_path: str | Path, hand_topics: Mapping[str, str] | None
 
 # --- reading the hands ---------------------------------------------------------------
 _POSE_TAIL = struct.Struct("<7d")
+_STAMP_AND_LENGTH = struct.Struct("<iII")
+_POSITION = struct.Struct("<3d")
 
 
 def decode_pose_fast(raw: bytes) -> tuple[float, tuple[float, float, float]] | None:
@@ -139,12 +141,12 @@ def decode_pose_fast(raw: bytes) -> tuple[float, tuple[float, float, float]] | N
     that layout (the caller then decodes with the typestore)."""
     if len(raw) < 4 + 8 + 4 or raw[1] != 0x01:
         return None
-    sec, nanosec, length = struct.unpack_from("<iII", raw, 4)
+    sec, nanosec, length = _STAMP_AND_LENGTH.unpack_from(raw, 4)
     offset = 4 + 12 + length
     offset += (-(offset - 4)) % 8  # CDR aligns doubles to 8 from the start of the payload
     if offset + 56 > len(raw):
         return None
-    x, y, z = struct.unpack_from("<3d", raw, offset)
+    x, y, z = _POSITION.unpack_from(raw, offset)
     return sec + nanosec * 1e-9, (x, y, z)
 
 
