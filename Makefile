@@ -13,7 +13,7 @@ demo: setup
 	@$(RUN) .venv/bin/morphoarms demo
 
 bench: setup
-	@$(RUN) $(PY) benchmarks/run_all.py
+	@$(RUN) $(PY) benchmarks/run_all.py $(BENCH_ARGS)
 
 clean:
 	rm -rf .venv build install log .pytest_cache .hypothesis *.egg-info out
