@@ -185,4 +185,6 @@ def draw(trace, bag, path) -> "object":
         if candidate.is_file():
             layout = TaskLayout.load(candidate)
             break
-    return draw_session(trace, path, layout, title=f"MorphoArms session: {Path(bag).name}")
+    # A bag folder named just "bag" (as data/demo_session/bag) is named by its parent.
+    name = folder.parent.name if folder.name == "bag" else Path(bag).name
+    return draw_session(trace, path, layout, title=f"MorphoArms session: {name}")
