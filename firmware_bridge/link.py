@@ -32,6 +32,7 @@ from firmware_bridge import morphogear, ticks
 from firmware_bridge.codec import Frame
 from firmware_bridge.joints import (JOINT_NAMES, LIMB_KINDS, LIMBS, JointLimits, LimitError,
                                     joint_name, limits_from_params, split_joint_name)
+from firmware_bridge.params import ParamSpec, defaults
 from firmware_bridge.servo import KIND_MODELS, TicksCalibration, load_models
 
 PROFILES = ("morphogear", "ticks")
@@ -42,68 +43,77 @@ def _default_mx_constant(limb: str, kind: str) -> int:
     return morphogear.DEFAULT_MX_CONSTANTS[morphogear.DEFAULT_SLOTS[limb]][LIMB_KINDS.index(kind)]
 
 
-def _table() -> list[tuple[str, Any, str, tuple[float, float] | None]]:
-    rows: list[tuple[str, Any, str, tuple[float, float] | None]] = [
-        ("profile", "morphogear", "wire profile: morphogear (today's firmware) or ticks", None),
-        ("port", DEFAULT_PORT, "pyserial URL or device path (loop://, /dev/ttyUSB0, a pty)", None),
-        ("baud", morphogear.BAUD, "baud rate", (1200, 4_000_000)),
-        ("write_rate", 50.0, "most goal updates per second (latest goal wins)", (0.1, 1000.0)),
-        ("reply_timeout", 0.1, "seconds after which an unanswered frame counts as missing",
-         (0.001, 10.0)),
-        ("stale_reconnect", 2.0, "seconds of firmware silence (while frames are unanswered) "
-                                 "before the port is reopened; 0 never", (0.0, 60.0)),
-        ("reconnect_backoff_min", 0.1, "first wait before reopening a lost port (s)", (0.01, 10.0)),
-        ("reconnect_backoff_max", 2.0, "longest wait between reopening attempts (s)", (0.01, 60.0)),
-        ("read_timeout", 0.005, "serial read timeout of the I/O thread (s)", (0.0005, 1.0)),
-        ("mx_speed", morphogear.MX_SPEED_STARTUP, "MX Moving Speed sent at start-up (0.114 rpm units)",
-         (0, 1023)),
-        ("ax_speed", morphogear.AX_SPEED_STARTUP, "AX Moving Speed sent at start-up (0 = maximum)",
-         (0, 1023)),
-        ("morphogear.startup_delay", 0.5, "wait after reboot and after speeds at start-up (s)",
-         (0.0, 5.0)),
-        ("morphogear.torque_poll_period", 1.0, "seconds between 0x04 torque reads (keep-alive "
-                                               "and upper-arm efforts); 0 never", (0.0, 60.0)),
-        ("morphogear.speed_order", list(morphogear.MorphogearCalibration().speed_order),
-         "the 16 joints in the order of the 0x03 speeds frame", None),
+def _spec(name: str, default: Any, description: str,
+          bounds: tuple[float, float] | None = None) -> ParamSpec:
+    # Every bridge parameter is fixed after start: a new port or profile means a restart.
+    return ParamSpec(name, default, description, bounds, read_only=True)
+
+
+def _table() -> list[ParamSpec]:
+    rows: list[ParamSpec] = [
+        _spec("profile", "morphogear", "wire profile: morphogear (today's firmware) or ticks"),
+        _spec("port", DEFAULT_PORT, "pyserial URL or device path (loop://, /dev/ttyUSB0, a pty)"),
+        _spec("baud", morphogear.BAUD, "baud rate", (1200, 4_000_000)),
+        _spec("write_rate", 50.0, "most goal updates per second (latest goal wins)", (0.1, 1000.0)),
+        _spec("reply_timeout", 0.1, "seconds after which an unanswered frame counts as missing",
+              (0.001, 10.0)),
+        _spec("stale_reconnect", 2.0, "seconds of firmware silence (while frames are unanswered) "
+                                      "before the port is reopened; 0 never", (0.0, 60.0)),
+        _spec("reconnect_backoff_min", 0.1, "first wait before reopening a lost port (s)",
+              (0.01, 10.0)),
+        _spec("reconnect_backoff_max", 2.0, "longest wait between reopening attempts (s)",
+              (0.01, 60.0)),
+        _spec("read_timeout", 0.005, "serial read timeout of the I/O thread (s)", (0.0005, 1.0)),
+        _spec("mx_speed", morphogear.MX_SPEED_STARTUP,
+              "MX Moving Speed sent at start-up (0.114 rpm units)", (0, 1023)),
+        _spec("ax_speed", morphogear.AX_SPEED_STARTUP,
+              "AX Moving Speed sent at start-up (0 = maximum)", (0, 1023)),
+        _spec("morphogear.startup_delay", 0.5, "wait after reboot and after speeds at start-up (s)",
+              (0.0, 5.0)),
+        _spec("morphogear.torque_poll_period", 1.0, "seconds between 0x04 torque reads (keep-alive "
+                                                    "and upper-arm efforts); 0 never", (0.0, 60.0)),
+        _spec("morphogear.speed_order", list(morphogear.MorphogearCalibration().speed_order),
+              "the 16 joints in the order of the 0x03 speeds frame"),
     ]
     for limb in LIMBS:
-        rows.append((f"morphogear.slots.{limb}", morphogear.DEFAULT_SLOTS[limb],
-                     f"firmware slot (0..3) of the {limb} limb", (0, 3)))
+        rows.append(_spec(f"morphogear.slots.{limb}", morphogear.DEFAULT_SLOTS[limb],
+                          f"firmware slot (0..3) of the {limb} limb", (0, 3)))
     for limb in LIMBS:
         for kind in LIMB_KINDS:
-            rows.append((f"morphogear.calibration.{joint_name(limb, kind)}",
-                         _default_mx_constant(limb, kind),
-                         "servo-frame degrees c of the joint (value = c -/+ angle)", (0, 360)))
-        rows.append((f"morphogear.calibration.{joint_name(limb, 'gripper')}",
-                     morphogear.DEFAULT_AX_CONSTANT, "AX value c (value = c + angle)", (0, 300)))
+            rows.append(_spec(f"morphogear.calibration.{joint_name(limb, kind)}",
+                              _default_mx_constant(limb, kind),
+                              "servo-frame degrees c of the joint (value = c -/+ angle)", (0, 360)))
+        rows.append(_spec(f"morphogear.calibration.{joint_name(limb, 'gripper')}",
+                          morphogear.DEFAULT_AX_CONSTANT, "AX value c (value = c + angle)",
+                          (0, 300)))
     rows += [
-        ("ticks.heartbeat_period", 0.1, "heartbeat when nothing else was sent for this long (s)",
-         (0.01, 10.0)),
-        ("ticks.watchdog_hold", 0.3, "firmware holds position after this much host silence (s)",
-         (0.01, 60.0)),
-        ("ticks.watchdog_torque_off", 2.0, "firmware turns torque off after this much silence (s)",
-         (0.01, 65.0)),
+        _spec("ticks.heartbeat_period", 0.1,
+              "heartbeat when nothing else was sent for this long (s)", (0.01, 10.0)),
+        _spec("ticks.watchdog_hold", 0.3,
+              "firmware holds position after this much host silence (s)", (0.01, 60.0)),
+        _spec("ticks.watchdog_torque_off", 2.0,
+              "firmware turns torque off after this much silence (s)", (0.01, 65.0)),
     ]
     models = load_models()
     for index, name in enumerate(JOINT_NAMES):
         model = models[KIND_MODELS[split_joint_name(name)[1]]]
         rows += [
-            (f"ticks.{name}.servo_id", index + 1, "Dynamixel id (1..16, bit id-1 of a goal mask)",
-             (1, 16)),
-            (f"ticks.{name}.model", model.name, f"servo model ({', '.join(models)})", None),
-            (f"ticks.{name}.zero_tick", model.centre, "tick at joint angle 0", (0, 4095)),
-            (f"ticks.{name}.direction", 1, "1 or -1: sign of joint angle vs. tick", (-1, 1)),
+            _spec(f"ticks.{name}.servo_id", index + 1,
+                  "Dynamixel id (1..16, bit id-1 of a goal mask)", (1, 16)),
+            _spec(f"ticks.{name}.model", model.name, f"servo model ({', '.join(models)})"),
+            _spec(f"ticks.{name}.zero_tick", model.centre, "tick at joint angle 0", (0, 4095)),
+            _spec(f"ticks.{name}.direction", 1, "1 or -1: sign of joint angle vs. tick", (-1, 1)),
         ]
     return rows
 
 
-#: (name, default, description, range) of every bridge parameter: the node declares them,
-#: config/bridge.yaml holds the same values, BridgeConfig.from_params reads them.
-PARAMETERS: tuple[tuple[str, Any, str, tuple[float, float] | None], ...] = tuple(_table())
+#: Every bridge parameter: the node declares them, config/bridge.yaml holds the same
+#: values, BridgeConfig.from_params reads them.
+PARAMETERS: tuple[ParamSpec, ...] = tuple(_table())
 
 
 def default_params() -> dict[str, Any]:
-    return {name: default for name, default, _, _ in PARAMETERS}
+    return defaults(PARAMETERS)
 
 
 @dataclass
@@ -124,11 +134,11 @@ class BridgeConfig:
         merged.update(params or {})
         if merged["profile"] not in PROFILES:
             raise ValueError(f"profile must be one of {PROFILES}, got {merged['profile']!r}")
-        for name, _, _, bounds in PARAMETERS:
-            value = merged[name]
+        for spec in PARAMETERS:
+            value, bounds = merged[spec.name], spec.range
             if bounds is not None and not (isinstance(value, (int, float)) and
                                            bounds[0] <= value <= bounds[1]):
-                raise ValueError(f"{name} = {value!r} is outside [{bounds[0]}, {bounds[1]}]")
+                raise ValueError(f"{spec.name} = {value!r} is outside [{bounds[0]}, {bounds[1]}]")
         limits = limits_from_params(merged)
         slots = {limb: int(merged[f"morphogear.slots.{limb}"]) for limb in LIMBS}
         inverse = {slot: limb for limb, slot in slots.items()}

@@ -39,6 +39,7 @@ from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
 
 
+from firmware_bridge.params import ParamSpec, defaults
 from morphoarms_ros.config import ConfigError, load_yaml
 from morphoarms_ros.vocabulary import ARM_COMMANDS, Mode, check_command
 
@@ -141,67 +142,63 @@ class Bindings:
 
 # ----------------------------------------------------------------------------- config
 
-@dataclass(frozen=True)
-class ParameterInfo:
-    """What a node needs to declare one parameter: description and inclusive range."""
-    name: str
-    description: str
-    range: tuple[float, float] | None = None
-
-
-#: gesture_node's parameters; defaults are GestureConfig's field defaults.
-GESTURE_PARAMETERS: tuple[ParameterInfo, ...] = (
-    ParameterInfo("threshold", "Displacement from neutral along one axis that selects a "
-                  "direction (m); long on purpose, reduce for experienced operators.", (0.01, 1.0)),
-    ParameterInfo("release_ratio", "The hand re-arms within release_ratio * threshold of "
-                  "neutral (Euclidean).", (0.05, 0.95)),
-    ParameterInfo("dominance_ratio", "The selected axis must exceed each other axis by this "
-                  "factor; a less clear diagonal fires nothing.", (1.0, 10.0)),
-    ParameterInfo("hold_time", "How long a direction must be held before it fires (s).", (0.0, 5.0)),
-    ParameterInfo("arm_repeat_period", "Arm commands repeat at this period while held out (s); "
-                  "0 disables repeating.", (0.0, 10.0)),
-    ParameterInfo("mirror", "Negate y before binding (the operator sits opposite the robot)."),
-    ParameterInfo("calibration_time", "Neutral is the mean of this many seconds of the first "
-                  "valid samples (s).", (0.05, 30.0)),
-    ParameterInfo("lost_timeout", "A hand with no valid sample for this long is lost and "
-                  "disarms (s).", (0.01, 10.0)),
-    ParameterInfo("neutral.from_config", "Use neutral.left / neutral.right instead of "
-                  "calibrating from the first samples."),
-    ParameterInfo("neutral.left", "Left hand neutral in the operator frame (m), used when "
-                  "neutral.from_config is true."),
-    ParameterInfo("neutral.right", "Right hand neutral in the operator frame (m), used when "
-                  "neutral.from_config is true."),
-    ParameterInfo("bindings_file", "Bindings YAML (mode -> hand -> direction -> command); a "
-                  "bare name is looked up in the config folder."),
+#: gesture_node's parameters with their defaults (GestureConfig's field defaults come
+#: from here; gestures.yaml repeats them).
+GESTURE_PARAMETERS: tuple[ParamSpec, ...] = (
+    ParamSpec("threshold", 0.15, "Displacement from neutral along one axis that selects a "
+              "direction (m); long on purpose, reduce for experienced operators.", (0.01, 1.0)),
+    ParamSpec("release_ratio", 0.5, "The hand re-arms within release_ratio * threshold of "
+              "neutral (Euclidean).", (0.05, 0.95)),
+    ParamSpec("dominance_ratio", 2.0, "The selected axis must exceed each other axis by this "
+              "factor; a less clear diagonal fires nothing.", (1.0, 10.0)),
+    ParamSpec("hold_time", 0.15, "How long a direction must be held before it fires (s).",
+              (0.0, 5.0)),
+    ParamSpec("arm_repeat_period", 0.5, "Arm commands repeat at this period while held out (s); "
+              "0 disables repeating.", (0.0, 10.0)),
+    ParamSpec("mirror", True, "Negate y before binding (the operator sits opposite the robot)."),
+    ParamSpec("calibration_time", 1.0, "Neutral is the mean of this many seconds of the first "
+              "valid samples (s).", (0.05, 30.0)),
+    ParamSpec("lost_timeout", 0.5, "A hand with no valid sample for this long is lost and "
+              "disarms (s).", (0.01, 10.0)),
+    ParamSpec("neutral.from_config", False, "Use neutral.left / neutral.right instead of "
+              "calibrating from the first samples."),
+    ParamSpec("neutral.left", [0.0, 0.0, 0.0], "Left hand neutral in the operator frame (m), "
+              "used when neutral.from_config is true."),
+    ParamSpec("neutral.right", [0.0, 0.0, 0.0], "Right hand neutral in the operator frame (m), "
+              "used when neutral.from_config is true."),
+    ParamSpec("bindings_file", "bindings.yaml", "Bindings YAML (mode -> hand -> direction -> "
+              "command); a bare name is looked up in the config folder."),
 )
+_D = defaults(GESTURE_PARAMETERS)
 
 
 @dataclass(frozen=True)
 class GestureConfig:
     """Every tunable of the recogniser. Invalid values raise ValueError on construction."""
-    threshold: float = 0.15
-    release_ratio: float = 0.5
-    dominance_ratio: float = 2.0
-    hold_time: float = 0.15
-    arm_repeat_period: float = 0.5
-    mirror: bool = True
-    calibration_time: float = 1.0
-    lost_timeout: float = 0.5
-    #: Neutral per hand from config; None calibrates from the first samples.
+    threshold: float = _D["threshold"]
+    release_ratio: float = _D["release_ratio"]
+    dominance_ratio: float = _D["dominance_ratio"]
+    hold_time: float = _D["hold_time"]
+    arm_repeat_period: float = _D["arm_repeat_period"]
+    mirror: bool = _D["mirror"]
+    calibration_time: float = _D["calibration_time"]
+    lost_timeout: float = _D["lost_timeout"]
+    #: Neutral per hand from config; None calibrates from the first samples (the default:
+    #: neutral.from_config is false).
     neutral_left: Vec3 | None = None
     neutral_right: Vec3 | None = None
-    bindings_file: str = "bindings.yaml"
+    bindings_file: str = _D["bindings_file"]
     bindings: Bindings = field(default=None, compare=False)  # type: ignore[assignment]
 
     def __post_init__(self) -> None:
-        for info in GESTURE_PARAMETERS:
-            if info.range is None:
+        for spec in GESTURE_PARAMETERS:
+            if spec.range is None:
                 continue
-            value = getattr(self, info.name)
-            lo, hi = info.range
+            value = getattr(self, spec.name)
+            lo, hi = spec.range
             if not (isinstance(value, (int, float)) and not isinstance(value, bool)
                     and math.isfinite(value) and lo <= value <= hi):
-                raise ValueError(f"gesture {info.name} = {value!r} is outside [{lo}, {hi}]")
+                raise ValueError(f"gesture {spec.name} = {value!r} is outside [{lo}, {hi}]")
         if not isinstance(self.mirror, bool):
             raise ValueError(f"gesture mirror must be true or false, not {self.mirror!r}")
         for hand in HANDS:

@@ -30,6 +30,8 @@ import struct
 from dataclasses import dataclass, field
 from typing import Iterable, Mapping, Sequence
 
+from firmware_bridge.params import ParamSpec, defaults
+
 Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]  # x, y, z, w
 Matrix = tuple[Vec3, Vec3, Vec3]
@@ -496,25 +498,38 @@ class MocapRelay:
         return stale
 
 
-#: mocap_relay_node's parameters and their defaults (config/mocap.yaml holds the same).
-RELAY_DEFAULTS: dict[str, object] = {
-    "interface": "127.0.0.1",
-    "port": VICON_DEFAULT_PORT,
-    "json_port": -1,
-    "left_object": "left_glove",
-    "right_object": "right_glove",
-    "allowed_senders": "",
-    "axis_map": ["x", "y", "z"],
-    "rotation_rpy_deg": [0.0, 0.0, 0.0],
-    "max_datagram_bytes": 2048,
-    "stamp_source": "receive",
-    "frame_rate": 100.0,
-    "stale_timeout": 0.5,
-    "frame_id": "operator",
-    "qos_reliability": "best_effort",
-    "qos_depth": 5,
-    "diagnostics_period": 1.0,
-}
+#: mocap_relay_node's parameters (config/mocap.yaml holds the same defaults). Those that
+#: need new sockets or publishers are read-only: fixed after start.
+RELAY_PARAMETERS: tuple[ParamSpec, ...] = (
+    ParamSpec("interface", "127.0.0.1", "Address to bind (127.0.0.1 by default; the "
+              "Vicon-facing interface on the robot).", read_only=True),
+    ParamSpec("port", VICON_DEFAULT_PORT, "Vicon UDP Object Stream port; 0 picks a free port.",
+              (0, 65535), read_only=True),
+    ParamSpec("json_port", -1, "JSON-lines UDP port for other trackers; -1 disables, 0 picks "
+              "a free port.", (-1, 65535), read_only=True),
+    ParamSpec("left_object", "left_glove", "Tracker object name of the left glove."),
+    ParamSpec("right_object", "right_glove", "Tracker object name of the right glove."),
+    ParamSpec("allowed_senders", "", "Comma-separated sender IPs accepted; empty accepts any."),
+    ParamSpec("axis_map", ["x", "y", "z"],
+              "Operator axis i <- signed tracker axis axis_map[i], e.g. [y, x, -z]."),
+    ParamSpec("rotation_rpy_deg", [0.0, 0.0, 0.0],
+              "Rotation applied after axis_map: roll, pitch, yaw (deg)."),
+    ParamSpec("max_datagram_bytes", 2048, "Larger datagrams are counted as oversized and "
+              "dropped.", (16, 65535)),
+    ParamSpec("stamp_source", "receive", "receive: arrival time; frame: first arrival + "
+              "frame_number / frame_rate."),
+    ParamSpec("frame_rate", 100.0, "Tracker frame rate (Hz) for stamp_source frame.",
+              (1.0, 10000.0)),
+    ParamSpec("stale_timeout", 0.5, "Warn when a hand has had no valid pose for this long (s).",
+              (0.01, 60.0)),
+    ParamSpec("frame_id", "operator", "frame_id of the published poses.", read_only=True),
+    ParamSpec("qos_reliability", "best_effort", "best_effort (sensor data, default) or "
+              "reliable.", read_only=True),
+    ParamSpec("qos_depth", 5, "History depth of the pose publishers.", (1, 1000), read_only=True),
+    ParamSpec("diagnostics_period", 1.0, "Period of /diagnostics and of the stale-hand check "
+              "(s).", (0.05, 60.0), read_only=True),
+)
+RELAY_DEFAULTS: dict[str, object] = defaults(RELAY_PARAMETERS)
 
 
 def relay_config_from_params(params: Mapping[str, object]) -> RelayConfig:

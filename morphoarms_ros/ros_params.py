@@ -1,25 +1,21 @@
 """Declaring a node's parameters from one table of specs (rclpy only; imported by nodes).
 
-Each spec gives the name, default, description and, for numbers, the inclusive range,
-so ``ros2 param describe`` shows them and rclpy refuses out-of-range values at run time.
+The specs are :class:`firmware_bridge.params.ParamSpec` (re-exported here): name, default,
+description and, for numbers, the inclusive range, so ``ros2 param describe`` shows them
+and rclpy refuses out-of-range values at run time; a spec's ``choices`` are shown as the
+descriptor's additional constraints (the core that reads the value checks them).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Any, Callable, Iterable
 
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
 from rclpy.node import Node
 
+from firmware_bridge.params import ParamSpec
 
-@dataclass(frozen=True)
-class ParamSpec:
-    name: str
-    default: Any
-    description: str
-    range: tuple[float, float] | None = None
-    read_only: bool = False
+__all__ = ["ParamSpec", "declare_parameters", "on_parameters_changed"]
 
 
 def _descriptor(spec: ParamSpec) -> ParameterDescriptor:
@@ -33,6 +29,8 @@ def _descriptor(spec: ParamSpec) -> ParameterDescriptor:
         else:
             descriptor.floating_point_range = [
                 FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
+    if spec.choices:
+        descriptor.additional_constraints = f"one of: {', '.join(spec.choices)}"
     return descriptor
 
 

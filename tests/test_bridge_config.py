@@ -33,11 +33,16 @@ def test_the_node_declares_every_config_key_with_the_same_default():
 
 
 def test_numeric_parameters_have_ranges():
-    for name, default, description, bounds in PARAMETERS:
-        assert description
-        if isinstance(default, (int, float)) and not isinstance(default, bool):
-            assert bounds is not None, name
-            assert bounds[0] <= default <= bounds[1], name
+    for spec in PARAMETERS:
+        assert spec.description
+        if isinstance(spec.default, (int, float)) and not isinstance(spec.default, bool):
+            assert spec.range is not None, spec.name
+            assert spec.range[0] <= spec.default <= spec.range[1], spec.name
+
+
+def test_the_node_declares_every_parameter_read_only():
+    node_module = pytest.importorskip("morphoarms_ros.nodes.serial_bridge_node")
+    assert all(spec.read_only for spec in node_module.PARAMETER_SPECS)
 
 
 def test_bad_values_are_named():

@@ -212,6 +212,7 @@ def test_node_parameters_are_declared_with_ranges_and_refused_while_busy(running
     gait, probe = running
     numeric = [p for p in PARAMETERS if isinstance(p.default, float)]
     assert numeric and all(p.range is not None for p in numeric)
+    assert "straight" in gait.describe_parameter("step.xi_formula").additional_constraints
     assert gait.get_parameter("control_rate").value == 50.0
     result = gait.set_parameters([Parameter("time_scale", value=50.0)])[0]
     assert not result.successful  # outside its range

@@ -1,4 +1,4 @@
-"""Gait configuration: one table of parameters (name, default, description, range) that
+"""Gait configuration: one table of parameters (firmware_bridge.params.ParamSpec) that
 the node declares as ROS parameters, config/gait.yaml repeats, and GaitConfig reads."""
 from __future__ import annotations
 
@@ -8,76 +8,68 @@ from dataclasses import dataclass, field
 from typing import Any, Mapping
 
 from firmware_bridge.joints import JointLimits, limits_from_params
+from firmware_bridge.params import ParamSpec, defaults
 from morphoarms_ros.kinematics import LimbGeometry
 
 XI_FORMULAS = ("paper", "corrected", "straight")
 
 
-@dataclass(frozen=True)
-class GaitParameter:
-    name: str
-    default: Any
-    description: str
-    range: tuple[float, float] | None = None
-    choices: tuple[str, ...] | None = None
-
-
 _DEG = math.pi / 180
 
 #: Every gait_node parameter (the joint limits come from config/robot.yaml, see GaitConfig).
-GAIT_PARAMETERS: tuple[GaitParameter, ...] = (
-    GaitParameter("control_rate", 50.0, "Rate of /joint_commands while moving (Hz)", (1.0, 500.0)),
-    GaitParameter("idle_publish_rate", 1.0,
-                  "Rate of /joint_commands while idle (Hz); 0 publishes only once on becoming idle",
-                  (0.0, 50.0)),
-    GaitParameter("status_rate", 1.0, "Rate of /gait_status besides every change (Hz)", (0.1, 50.0)),
-    GaitParameter("time_scale", 1.0, "Multiplies every primitive duration", (0.1, 10.0)),
-    GaitParameter("max_joint_speed", 4.0,
-                  "No joint goal moves faster (rad/s); a primitive is slowed down to respect it",
-                  (0.1, 20.0)),
-    GaitParameter("duration.step", 4.0, "One step in any direction (s; paper: 4 s)", (0.1, 120.0)),
-    GaitParameter("duration.rotation", 10.0, "Rotation in place (s; paper: 10 s)", (0.1, 120.0)),
-    GaitParameter("duration.cancel_rotation", 6.0,
-                  "Return to stance after a cancelled rotation, all four limbs (s)", (0.1, 120.0)),
-    GaitParameter("duration.switch_mode", 15.0, "Mode switch (s; paper: 15 s)", (0.1, 120.0)),
-    GaitParameter("duration.gripper", 5.0, "Gripper open or close (s; paper: 5 s)", (0.1, 120.0)),
-    GaitParameter("duration.arm", 0.2,
-                  "One manipulator increment (s; paper: instant, so only the speed limit slows it)",
-                  (0.0, 10.0)),
-    GaitParameter("geometry.body_radius", 0.15,
-                  "Body centre to shoulder yaw axis (m); an assumption, not in the paper", (0.0, 1.0)),
-    GaitParameter("geometry.shoulder_link", 0.095, "Shoulder link L_Sh (m)", (0.0, 1.0)),
-    GaitParameter("geometry.upper_arm", 0.155, "Upper arm L_UA (m)", (0.01, 1.0)),
-    GaitParameter("geometry.forearm", 0.275, "Forearm L_FA (m)", (0.01, 1.0)),
-    GaitParameter("step.sweep_angle", 30 * _DEG,
-                  "Shoulder extreme of the supporting limbs during a step (rad)", (0.01, math.pi / 2)),
-    GaitParameter("step.lead_lift", 10 * _DEG,
-                  "Upper-arm raise of the leading and trailing limbs during the sweep (rad)",
-                  (0.0, math.pi / 4)),
-    GaitParameter("step.xi_formula", "paper",
-                  "Lift compensation: paper, corrected (authors' later code) or straight (exact chord)",
-                  choices=XI_FORMULAS),
-    GaitParameter("rotation.angle", 30 * _DEG, "Shoulder rotation of a turn in place (rad)",
-                  (0.01, math.pi / 2)),
-    GaitParameter("lift.upper_arm", 0.0, "Upper arm of a lifted limb (rad)", (-math.pi, math.pi)),
-    GaitParameter("lift.forearm", -90 * _DEG, "Forearm of a lifted limb (rad)", (-math.pi, math.pi)),
-    GaitParameter("manipulation.side_angle", 30 * _DEG,
-                  "How far the two side limbs turn forward in manipulation mode (rad)",
-                  (0.0, math.pi / 2)),
-    GaitParameter("manipulation.upper_arm", 30 * _DEG,
-                  "Upper arm of the raised forward limb (rad)", (-math.pi, math.pi)),
-    GaitParameter("manipulation.forearm", -80 * _DEG,
-                  "Forearm of the raised forward limb (rad)", (-math.pi, math.pi)),
-    GaitParameter("gripper.open", 1.2, "Gripper angle when open (rad)", (-math.pi, math.pi)),
-    GaitParameter("gripper.closed", 0.0, "Gripper angle when closed (rad)", (-math.pi, math.pi)),
-    GaitParameter("arm.increment", 0.02, "Gripper displacement per arm command (m)", (0.001, 0.2)),
-    GaitParameter("body_sim.contact_tolerance", 0.002,
-                  "A foot within this height of the lowest foot is on the ground (m)", (1e-5, 0.05)),
-    GaitParameter("frame.odom", "odom", "Frame of /body_pose and /body_odom"),
-    GaitParameter("frame.base", "base_link", "Child frame of /body_odom"),
+GAIT_PARAMETERS: tuple[ParamSpec, ...] = (
+    ParamSpec("control_rate", 50.0, "Rate of /joint_commands while moving (Hz)", (1.0, 500.0)),
+    ParamSpec("idle_publish_rate", 1.0,
+              "Rate of /joint_commands while idle (Hz); 0 publishes only once on becoming idle",
+              (0.0, 50.0)),
+    ParamSpec("status_rate", 1.0, "Rate of /gait_status besides every change (Hz)", (0.1, 50.0)),
+    ParamSpec("time_scale", 1.0, "Multiplies every primitive duration", (0.1, 10.0)),
+    ParamSpec("max_joint_speed", 4.0,
+              "No joint goal moves faster (rad/s); a primitive is slowed down to respect it",
+              (0.1, 20.0)),
+    ParamSpec("duration.step", 4.0, "One step in any direction (s; paper: 4 s)", (0.1, 120.0)),
+    ParamSpec("duration.rotation", 10.0, "Rotation in place (s; paper: 10 s)", (0.1, 120.0)),
+    ParamSpec("duration.cancel_rotation", 6.0,
+              "Return to stance after a cancelled rotation, all four limbs (s)", (0.1, 120.0)),
+    ParamSpec("duration.switch_mode", 15.0, "Mode switch (s; paper: 15 s)", (0.1, 120.0)),
+    ParamSpec("duration.gripper", 5.0, "Gripper open or close (s; paper: 5 s)", (0.1, 120.0)),
+    ParamSpec("duration.arm", 0.2,
+              "One manipulator increment (s; paper: instant, so only the speed limit slows it)",
+              (0.0, 10.0)),
+    ParamSpec("geometry.body_radius", 0.15,
+              "Body centre to shoulder yaw axis (m); an assumption, not in the paper", (0.0, 1.0)),
+    ParamSpec("geometry.shoulder_link", 0.095, "Shoulder link L_Sh (m)", (0.0, 1.0)),
+    ParamSpec("geometry.upper_arm", 0.155, "Upper arm L_UA (m)", (0.01, 1.0)),
+    ParamSpec("geometry.forearm", 0.275, "Forearm L_FA (m)", (0.01, 1.0)),
+    ParamSpec("step.sweep_angle", 30 * _DEG,
+              "Shoulder extreme of the supporting limbs during a step (rad)", (0.01, math.pi / 2)),
+    ParamSpec("step.lead_lift", 10 * _DEG,
+              "Upper-arm raise of the leading and trailing limbs during the sweep (rad)",
+              (0.0, math.pi / 4)),
+    ParamSpec("step.xi_formula", "paper",
+              "Lift compensation: paper, corrected (authors' later code) or straight (exact chord)",
+              choices=XI_FORMULAS),
+    ParamSpec("rotation.angle", 30 * _DEG, "Shoulder rotation of a turn in place (rad)",
+              (0.01, math.pi / 2)),
+    ParamSpec("lift.upper_arm", 0.0, "Upper arm of a lifted limb (rad)", (-math.pi, math.pi)),
+    ParamSpec("lift.forearm", -90 * _DEG, "Forearm of a lifted limb (rad)", (-math.pi, math.pi)),
+    ParamSpec("manipulation.side_angle", 30 * _DEG,
+              "How far the two side limbs turn forward in manipulation mode (rad)",
+              (0.0, math.pi / 2)),
+    ParamSpec("manipulation.upper_arm", 30 * _DEG,
+              "Upper arm of the raised forward limb (rad)", (-math.pi, math.pi)),
+    ParamSpec("manipulation.forearm", -80 * _DEG,
+              "Forearm of the raised forward limb (rad)", (-math.pi, math.pi)),
+    ParamSpec("gripper.open", 1.2, "Gripper angle when open (rad)", (-math.pi, math.pi)),
+    ParamSpec("gripper.closed", 0.0, "Gripper angle when closed (rad)", (-math.pi, math.pi)),
+    ParamSpec("arm.increment", 0.02, "Gripper displacement per arm command (m)", (0.001, 0.2)),
+    ParamSpec("body_sim.contact_tolerance", 0.002,
+              "A foot within this height of the lowest foot is on the ground (m)", (1e-5, 0.05)),
+    ParamSpec("frame.odom", "odom", "Frame of /body_pose and /body_odom"),
+    ParamSpec("frame.base", "base_link", "Child frame of /body_odom"),
 )
 
-GAIT_DEFAULTS: Mapping[str, Any] = {p.name: p.default for p in GAIT_PARAMETERS}
+GAIT_DEFAULTS: Mapping[str, Any] = defaults(GAIT_PARAMETERS)
 
 
 def _read(params: Mapping[str, Any]) -> dict[str, Any]:

@@ -24,18 +24,16 @@ from rclpy.node import Node
 from rclpy.task import Future
 from sensor_msgs.msg import JointState
 
-from firmware_bridge.joints import DEFAULT_LIMITS, JOINT_KINDS, JOINT_NAMES
+from firmware_bridge.joints import JOINT_KINDS, JOINT_NAMES
+from firmware_bridge.params import JOINT_LIMIT_PARAMS
 from morphoarms_ros import topics
 from morphoarms_ros.body_sim import BodyPose, BodySimulator
 from morphoarms_ros.gait import GAIT_PARAMETERS, GaitConfig, GaitEngine
 from morphoarms_ros.node_runtime import run_node
-from morphoarms_ros.ros_params import ParamSpec, declare_parameters, on_parameters_changed
+from morphoarms_ros.ros_params import declare_parameters, on_parameters_changed
 from morphoarms_ros.vocabulary import ROTATE_COMMANDS, Mode
 
-PARAMETERS = tuple(ParamSpec(p.name, p.default, p.description, p.range) for p in GAIT_PARAMETERS) + tuple(
-    ParamSpec(f"joint_limits.{kind}", list(DEFAULT_LIMITS[kind]),
-              f"[lower, upper] limits of every {kind} joint (rad); shared, from robot.yaml")
-    for kind in JOINT_KINDS)
+PARAMETERS = GAIT_PARAMETERS + JOINT_LIMIT_PARAMS
 #: Parameters that need new timers or a new simulator: changed only by a restart.
 _RESTART_ONLY = {"control_rate", "status_rate", "geometry.body_radius", "geometry.shoulder_link",
                  "geometry.upper_arm", "geometry.forearm", "body_sim.contact_tolerance",

@@ -19,35 +19,12 @@ from rclpy.time import Time
 from std_msgs.msg import Header
 
 from morphoarms_ros import topics
-from morphoarms_ros.mocap import RELAY_DEFAULTS, HandPose, MocapRelay, relay_config_from_params
+from morphoarms_ros.mocap import RELAY_PARAMETERS, HandPose, MocapRelay, relay_config_from_params
 from morphoarms_ros.node_runtime import run_node
-from morphoarms_ros.ros_params import ParamSpec, declare_parameters, on_parameters_changed
+from morphoarms_ros.ros_params import declare_parameters, on_parameters_changed
 
 _RECV_BUFFER = 65536
 _SOCKET_BUFFER = 1 << 20
-_DESCRIPTIONS = {
-    "interface": ("Address to bind (127.0.0.1 by default; the Vicon-facing interface on the robot).", None),
-    "port": ("Vicon UDP Object Stream port; 0 picks a free port.", (0, 65535)),
-    "json_port": ("JSON-lines UDP port for other trackers; -1 disables, 0 picks a free port.", (-1, 65535)),
-    "left_object": ("Tracker object name of the left glove.", None),
-    "right_object": ("Tracker object name of the right glove.", None),
-    "allowed_senders": ("Comma-separated sender IPs accepted; empty accepts any.", None),
-    "axis_map": ("Operator axis i <- signed tracker axis axis_map[i], e.g. [y, x, -z].", None),
-    "rotation_rpy_deg": ("Rotation applied after axis_map: roll, pitch, yaw (deg).", None),
-    "max_datagram_bytes": ("Larger datagrams are counted as oversized and dropped.", (16, 65535)),
-    "stamp_source": ("receive: arrival time; frame: first arrival + frame_number / frame_rate.", None),
-    "frame_rate": ("Tracker frame rate (Hz) for stamp_source frame.", (1.0, 10000.0)),
-    "stale_timeout": ("Warn when a hand has had no valid pose for this long (s).", (0.01, 60.0)),
-    "frame_id": ("frame_id of the published poses.", None),
-    "qos_reliability": ("best_effort (sensor data, default) or reliable.", None),
-    "qos_depth": ("History depth of the pose publishers.", (1, 1000)),
-    "diagnostics_period": ("Period of /diagnostics and of the stale-hand check (s).", (0.05, 60.0)),
-}
-#: Parameters that need new sockets or publishers: fixed after start.
-_READ_ONLY = {"interface", "port", "json_port", "qos_reliability", "qos_depth", "frame_id",
-              "diagnostics_period"}
-PARAMETERS = tuple(ParamSpec(name, default, *_DESCRIPTIONS[name], read_only=name in _READ_ONLY)
-                   for name, default in RELAY_DEFAULTS.items())
 
 
 def pose_qos(reliability: str, depth: int) -> QoSProfile:
@@ -61,7 +38,7 @@ def pose_qos(reliability: str, depth: int) -> QoSProfile:
 class MocapRelayNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("mocap_relay_node", **kwargs)
-        self._params = declare_parameters(self, PARAMETERS)
+        self._params = declare_parameters(self, RELAY_PARAMETERS)
         self._lock = threading.Lock()
         self._reported: dict[str, int] = {}
         self._relay = MocapRelay(relay_config_from_params(self._params))

@@ -8,6 +8,7 @@ service requests to the core under a lock.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import sys
 import threading
@@ -18,21 +19,19 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 
-from firmware_bridge.joints import DEFAULT_LIMITS, JOINT_KINDS, JOINT_NAMES, LimitError
+from firmware_bridge.joints import JOINT_NAMES, LimitError
 from firmware_bridge.link import PARAMETERS, BridgeConfig, BridgeCore
+from firmware_bridge.params import JOINT_LIMIT_PARAMS
 from firmware_bridge.transport import Backoff, Transport, TransportError
 from morphoarms_msgs.msg import BridgeStatus
 from morphoarms_ros import topics
 from morphoarms_ros.node_runtime import run_node
-from morphoarms_ros.ros_params import ParamSpec, declare_parameters
+from morphoarms_ros.ros_params import declare_parameters
 
 #: The bridge's own parameters (config/bridge.yaml) and the shared joint limits
 #: (config/robot.yaml). All fixed after start: a new port or profile means a restart.
-PARAMETER_SPECS = tuple(ParamSpec(name, default, description, bounds, read_only=True)
-                        for name, default, description, bounds in PARAMETERS) + tuple(
-    ParamSpec(f"joint_limits.{kind}", list(DEFAULT_LIMITS[kind]),
-              f"[lower, upper] limits of every {kind} joint (rad, inclusive)", read_only=True)
-    for kind in JOINT_KINDS)
+PARAMETER_SPECS = PARAMETERS + tuple(dataclasses.replace(spec, read_only=True)
+                                     for spec in JOINT_LIMIT_PARAMS)
 
 _LEVELS = {BridgeStatus.CONNECTED: DiagnosticStatus.OK, BridgeStatus.CONNECTING: DiagnosticStatus.WARN,
            BridgeStatus.STALE: DiagnosticStatus.WARN, BridgeStatus.DISCONNECTED: DiagnosticStatus.ERROR}
