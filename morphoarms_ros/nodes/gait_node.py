@@ -13,7 +13,7 @@ import math
 import sys
 
 from builtin_interfaces.msg import Time as TimeMsg
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from morphoarms_msgs.action import Execute
 from morphoarms_msgs.msg import GaitStatus, GestureCommand
@@ -30,6 +30,7 @@ from morphoarms_ros import topics
 from morphoarms_ros.body_sim import BodyPose, BodySimulator
 from morphoarms_ros.gait import GAIT_PARAMETERS, GaitConfig, GaitEngine
 from morphoarms_ros.node_runtime import run_node
+from morphoarms_ros.nodes.diagnostics import diagnostic_array
 from morphoarms_ros.ros_params import declare_parameters, on_parameters_changed
 from morphoarms_ros.vocabulary import ROTATE_COMMANDS, Mode
 
@@ -225,21 +226,17 @@ class GaitNode(Node):
         if self._time_went_back(t):
             return
         status = self._publish_status(t)
-        diag = DiagnosticArray()
-        diag.header.stamp = self._stamp(t)
         # A refused command is the operator's business, not a fault: the level stays OK.
         level = DiagnosticStatus.OK
         message = f"{status.mode.label}, {'running ' + status.active_primitive if status.busy else 'idle'}"
         if status.last_command and not status.last_accepted:
             message += f"; last command {status.last_command} rejected: {status.last_reason}"
-        values = {"mode": status.mode.label, "busy": str(status.busy),
-                  "commands_accepted": str(status.commands_accepted),
-                  "commands_rejected": str(status.commands_rejected),
-                  "late_ticks": str(self.late_ticks)}
-        diag.status = [DiagnosticStatus(level=level, name="gait_node: gait engine", message=message,
-                                        hardware_id="morphoarms",
-                                        values=[KeyValue(key=k, value=v) for k, v in values.items()])]
-        self._diag_pub.publish(diag)
+        values = {"mode": status.mode.label, "busy": status.busy,
+                  "commands_accepted": status.commands_accepted,
+                  "commands_rejected": status.commands_rejected,
+                  "late_ticks": self.late_ticks}
+        self._diag_pub.publish(diagnostic_array(self._stamp(t), "gait_node: gait engine", level,
+                                                message, "morphoarms", values))
 
     def _publish_status(self, t: float):
         status = self.engine.status(t)

@@ -11,16 +11,16 @@ import socket
 import sys
 import threading
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, HistoryPolicy, DurabilityPolicy
 from rclpy.time import Time
-from std_msgs.msg import Header
 
 from morphoarms_ros import topics
 from morphoarms_ros.mocap import RELAY_PARAMETERS, HandPose, MocapRelay, relay_config_from_params
 from morphoarms_ros.node_runtime import run_node
+from morphoarms_ros.nodes.diagnostics import diagnostic_array
 from morphoarms_ros.ros_params import declare_parameters, on_parameters_changed
 
 _RECV_BUFFER = 65536
@@ -138,18 +138,15 @@ class MocapRelayNode(Node):
                 f"no valid {hand} hand pose for over {self._relay.config.stale_timeout:.2f} s "
                 f"(object {self._relay.config.objects[hand]!r}: occluded, untracked or not streamed?)")
         dropped = sum(v for k, v in counters.items() if k not in ("datagrams", "published"))
-        status = DiagnosticStatus(name="mocap_relay_node: hands", hardware_id="mocap")
         silent = [h for h, t in last.items() if t is None
                   or now.nanoseconds * 1e-9 - t > self._relay.config.stale_timeout]
         if silent:
-            status.level = DiagnosticStatus.WARN
-            status.message = f"no recent pose: {', '.join(silent)}"
+            level, message = DiagnosticStatus.WARN, f"no recent pose: {', '.join(silent)}"
         else:
-            status.level = DiagnosticStatus.OK
-            status.message = "both hands tracked"
-        status.values = [KeyValue(key=k, value=str(v)) for k, v in counters.items()]
-        status.values.append(KeyValue(key="dropped_total", value=str(dropped)))
-        self._diagnostics.publish(DiagnosticArray(header=Header(stamp=now.to_msg()), status=[status]))
+            level, message = DiagnosticStatus.OK, "both hands tracked"
+        self._diagnostics.publish(diagnostic_array(
+            now.to_msg(), "mocap_relay_node: hands", level, message, "mocap",
+            {**counters, "dropped_total": dropped}))
 
     def _log_drops(self, counters: dict[str, int]) -> None:
         """One warning per period naming what was dropped since the last one."""

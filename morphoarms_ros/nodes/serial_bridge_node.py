@@ -14,7 +14,7 @@ import sys
 import threading
 import time
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
@@ -26,6 +26,7 @@ from firmware_bridge.transport import Backoff, Transport, TransportError
 from morphoarms_msgs.msg import BridgeStatus
 from morphoarms_ros import topics
 from morphoarms_ros.node_runtime import run_node
+from morphoarms_ros.nodes.diagnostics import diagnostic_array
 from morphoarms_ros.ros_params import declare_parameters
 
 #: The bridge's own parameters (config/bridge.yaml) and the shared joint limits
@@ -132,18 +133,14 @@ class SerialBridgeNode(Node):
         if extra["servo_errors"] and level == DiagnosticStatus.OK:
             level = DiagnosticStatus.WARN
         state = _STATE_NAMES[msg.link_state]
-        values = {name: str(getattr(msg, name)) for name in (
+        values = {name: getattr(msg, name) for name in (
             "profile", "frames_sent", "frames_acknowledged", "replies_missing", "checksum_errors",
             "bytes_discarded", "reconnects", "goals_rejected", "last_round_trip")}
-        values.update({k: str(v) for k, v in extra.items()})
-        diagnostic = DiagnosticStatus(
-            level=level, name="serial_bridge_node: link", hardware_id=msg.port,
-            message=state + (f" ({self._last_error})" if self._last_error and
-                             msg.link_state == BridgeStatus.DISCONNECTED else ""),
-            values=[KeyValue(key=k, value=v) for k, v in values.items()])
-        array = DiagnosticArray(status=[diagnostic])
-        array.header.stamp = msg.header.stamp
-        self._diagnostics.publish(array)
+        values.update(extra)
+        message = state + (f" ({self._last_error})" if self._last_error and
+                           msg.link_state == BridgeStatus.DISCONNECTED else "")
+        self._diagnostics.publish(diagnostic_array(msg.header.stamp, "serial_bridge_node: link",
+                                                   level, message, msg.port, values))
 
     def _publish_joint_states(self) -> None:
         with self._lock:
