@@ -16,7 +16,7 @@ import struct
 import threading
 import time
 import tty
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from firmware_bridge import morphogear, ticks
 from firmware_bridge.codec import Frame

@@ -1,13 +1,10 @@
 """`make setup` explains a missing prerequisite in one sentence instead of failing later."""
 from __future__ import annotations
 
-import os
 import shutil
 import subprocess
 import sys
 from pathlib import Path
-
-import pytest
 
 from helpers import REPO
 

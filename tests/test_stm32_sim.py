@@ -7,7 +7,7 @@ import time
 import pytest
 
 from firmware_bridge import morphogear, ticks
-from firmware_bridge.stm32_sim import (ANGLE_LIMIT_ERROR, PtySimulator, SimConfig, SimFaults,
+from firmware_bridge.stm32_sim import (ANGLE_LIMIT_ERROR, PtySimulator, SimFaults,
                                        Stm32Sim)
 from firmware_bridge.transport import Transport, TransportError
 

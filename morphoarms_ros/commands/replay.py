@@ -134,8 +134,6 @@ def run_replay(args, *, announce_header: str | None = None):
 
 
 def run(args) -> int:
-    from pathlib import Path
-
     from morphoarms_ros.session.golden import compare
     from morphoarms_ros.session.report import ReportError, SessionReport
 

@@ -224,7 +224,6 @@ class SessionBag:
 
     def _build_types(self, notes: list[str]) -> None:
         from rosbags.interfaces import MessageDefinitionFormat
-        from rosbags.typesys import get_types_from_msg
 
         base = session_typestore()
         # Registering the session types on a store of our own takes a tenth of a second:
