@@ -108,6 +108,91 @@ def test_stability_margin_inside_outside_and_degenerate():
     assert stability_margin((0, 0), []) == -math.inf
 
 
+def plain_margin(point, support):
+    """The stability margin as first written (helper functions, no unrolling): the
+    reference for the observer's unrolled one, which must give the very same floats."""
+    def cross(o, a, b):
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    def segment_distance(p, a, b):
+        ax, ay = b[0] - a[0], b[1] - a[1]
+        length2 = ax * ax + ay * ay
+        u = 0.0 if length2 == 0 else max(0.0, min(1.0, ((p[0] - a[0]) * ax + (p[1] - a[1]) * ay) / length2))
+        return math.hypot(p[0] - a[0] - u * ax, p[1] - a[1] - u * ay)
+
+    pts = sorted(set(support))
+    hull = pts
+    if len(pts) > 2:
+        lower, upper = [], []
+        for chain, order in ((lower, pts), (upper, list(reversed(pts)))):
+            for q in order:
+                while len(chain) >= 2 and cross(chain[-2], chain[-1], q) <= 1e-12:
+                    chain.pop()
+                chain.append(q)
+        hull = lower[:-1] + upper[:-1]
+    if not hull:
+        return -math.inf
+    if len(hull) < 3:
+        return -segment_distance(point, hull[0], hull[-1])
+    inside, nearest = True, math.inf
+    for i, a in enumerate(hull):
+        b = hull[(i + 1) % len(hull)]
+        if (b[0] - a[0]) * (point[1] - a[1]) - (b[1] - a[1]) * (point[0] - a[0]) < 0:
+            inside = False
+        nearest = min(nearest, segment_distance(point, a, b))
+    return nearest if inside else -nearest
+
+
+def test_the_unrolled_stability_margin_equals_the_plain_one_exactly():
+    rng = np.random.default_rng(7)
+    cases = 0
+    for _ in range(400):
+        count = int(rng.integers(0, 9))  # the twin's feet give at most 8 floor contacts
+        support = [tuple(p) for p in rng.normal(0.0, 0.2, (count, 2)).tolist()]
+        if rng.random() < 0.3:  # on a grid: duplicates and collinear points
+            support = [(round(x, 1), round(y, 1)) for x, y in support]
+        if support and rng.random() < 0.2:
+            support.append(support[0])
+        for point in [tuple(rng.normal(0.0, 0.2, 2).tolist()), (0.0, 0.0)] + support[:1]:
+            assert stability_margin(point, support) == plain_margin(point, support), (point, support)
+            cases += 1
+    assert cases > 1000
+
+
+def test_the_torque_peaks_reduced_in_blocks_equal_a_plain_per_period_record(monkeypatch):
+    import morphoarms_ros.twin.observer as observer_module
+
+    monkeypatch.setattr(observer_module, "TORQUE_BLOCK", 7)  # many block boundaries
+    twin = Twin(scene=None)
+    observer = PhysicsObserver(twin).attach()
+    rows: list[np.ndarray] = []
+    ends: list[int] = []  # len(rows) at each sample after attach's
+
+    def record(twin: Twin) -> None:  # runs after the observer, as a plain reference
+        rows.append(np.abs(twin.joint_torques()) / twin.stall)
+        if len(observer.samples) - 1 > len(ends):
+            ends.append(len(rows))
+
+    twin.step_listeners.append(record)
+    twin.set_targets({f"{l}_shoulder": 0.5 for l in ("front", "left", "back", "right")})
+    for t in (0.013, 0.31, 0.5, 0.77, 1.0):  # slices of time across sample instants
+        twin.advance(t)
+    observer.report()  # takes a last sample
+    ends.append(len(rows))
+    expected = [np.zeros(len(JOINT_NAMES))]  # attach's sample: nothing before it
+    start = 0
+    for end in ends:
+        expected.append(np.max(rows[start:end], axis=0) if end > start else np.zeros(len(JOINT_NAMES)))
+        start = end
+    assert len(observer.sample_peaks) == len(expected) > 40
+    for got, want in zip(observer.sample_peaks, expected):
+        assert np.array_equal(got, want)
+    assert np.array_equal(observer.peak, np.max(expected, axis=0))
+    assert np.array_equal(observer.saturated_steps,
+                          np.sum(np.array(rows) >= observer_module.SATURATED, axis=0))
+    assert observer.saturated_steps.max() > 0  # the shoulders did saturate
+
+
 @pytest.mark.parametrize("profile", ["morphogear", "ticks"])
 def test_servo_units_round_trip_through_the_bridges_calibration(profile):
     config = BridgeConfig.from_params({})

@@ -19,6 +19,24 @@ from morphoarms_ros.twin.physics import LISTENER_PERIOD, TIP_TILT_RAD, Twin
 SAMPLE_PERIOD = 0.02
 #: A servo applying at least this fraction of its stall torque is saturated.
 SATURATED = 0.999
+#: Listener periods of servo torques logged before they are reduced into the peaks.
+TORQUE_BLOCK = 256
+
+
+def _half_hull(pts) -> list[tuple[float, float]]:
+    """One chain of Andrew's monotone chain over ``pts`` (sorted): the points that turn
+    left; the cross product is written out (this runs at every sample)."""
+    chain: list[tuple[float, float]] = []
+    for p in pts:
+        px, py = p
+        while len(chain) >= 2:
+            (ox, oy), (ax, ay) = chain[-2], chain[-1]
+            if (ax - ox) * (py - oy) - (ay - oy) * (px - ox) <= 1e-12:
+                chain.pop()
+            else:
+                break
+        chain.append(p)
+    return chain
 
 
 def convex_hull(points: list[tuple[float, float]]) -> list[tuple[float, float]]:
@@ -26,21 +44,7 @@ def convex_hull(points: list[tuple[float, float]]) -> list[tuple[float, float]]:
     pts = sorted(set(points))
     if len(pts) <= 2:
         return pts
-
-    def cross(o, a, b):
-        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-
-    lower: list[tuple[float, float]] = []
-    for p in pts:
-        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 1e-12:
-            lower.pop()
-        lower.append(p)
-    upper: list[tuple[float, float]] = []
-    for p in reversed(pts):
-        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 1e-12:
-            upper.pop()
-        upper.append(p)
-    return lower[:-1] + upper[:-1]
+    return _half_hull(pts)[:-1] + _half_hull(reversed(pts))[:-1]
 
 
 def _segment_distance(p, a, b) -> float:
@@ -59,13 +63,22 @@ def stability_margin(point: tuple[float, float], support: list[tuple[float, floa
         return -math.inf
     if len(hull) < 3:
         return -_segment_distance(point, hull[0], hull[-1])
+    # Each edge (a, b) of the hull, _segment_distance and the side test written out (this
+    # runs at every sample): the same arithmetic, in the same order.
+    px, py = point
     inside = True
     nearest = math.inf
-    for i, a in enumerate(hull):
-        b = hull[(i + 1) % len(hull)]
-        if (b[0] - a[0]) * (point[1] - a[1]) - (b[1] - a[1]) * (point[0] - a[0]) < 0:
+    ax, ay = hull[-1]
+    for bx, by in hull:
+        ex, ey = bx - ax, by - ay
+        if ex * (py - ay) - ey * (px - ax) < 0:
             inside = False
-        nearest = min(nearest, _segment_distance(point, a, b))
+        length2 = ex * ex + ey * ey
+        u = 0.0 if length2 == 0 else max(0.0, min(1.0, ((px - ax) * ex + (py - ay) * ey) / length2))
+        distance = math.hypot(px - ax - u * ex, py - ay - u * ey)
+        if distance < nearest:
+            nearest = distance
+        ax, ay = bx, by
     return nearest if inside else -nearest
 
 
@@ -88,19 +101,26 @@ class PhysicsObserver:
     def __init__(self, twin: Twin, sample_period: float = SAMPLE_PERIOD):
         self.twin = twin
         self.sample_period = sample_period
-        self.peak = np.zeros(len(JOINT_NAMES))
-        self.saturated_steps = np.zeros(len(JOINT_NAMES), dtype=int)
+        self._peak = np.zeros(len(JOINT_NAMES))
+        self._saturated_steps = np.zeros(len(JOINT_NAMES), dtype=int)
         self.tipped_at: float | None = None
         self.slip = {limb: 0.0 for limb in LIMBS}
         #: One row per sample: t, x, y, yaw, margin, slip since the last sample.
         self.samples: list[tuple[float, float, float, float, float, float]] = []
-        #: Per sample, each servo's largest |torque| / stall since the last sample.
-        self.sample_peaks: list[np.ndarray] = []
+        self._sample_peaks: list[np.ndarray] = []
         #: The ball's position (t, x, y, z) at each sample, with the task scene.
         self.ball_path: list[tuple[float, float, float, float]] = []
         self._since = np.zeros(len(JOINT_NAMES))
         self._next_sample = 0.0
         self._anchors: dict[int, tuple[float, float]] = {}
+        # The servo torques of each listener period are logged raw and reduced in blocks
+        # (see _reduce_torques): a dozen small numpy operations every 10 ms cost more than
+        # the physics they watch.
+        self._torque_log = np.empty((TORQUE_BLOCK, len(JOINT_NAMES)))
+        self._logged = 0
+        #: For each sample not yet reduced: how many rows of the log it comes after.
+        self._sample_rows: list[int] = []
+        self._times: list[float] = []  # the samples' times, for _index
 
     def attach(self) -> "PhysicsObserver":
         self.twin.step_listeners.append(self._on_step)
@@ -108,11 +128,52 @@ class PhysicsObserver:
         return self
 
     def _on_step(self, twin: Twin) -> None:
-        ratio = np.abs(twin.joint_torques()) / twin.stall
-        np.maximum(self._since, ratio, out=self._since)
-        self.saturated_steps += ratio >= SATURATED  # counts listener periods
+        self._torque_log[self._logged] = twin.torque_view
+        self._logged += 1
         if twin.time + 1e-9 >= self._next_sample:
             self._sample(twin)
+        if self._logged == TORQUE_BLOCK:
+            self._reduce_torques()
+
+    def _reduce_torques(self) -> None:
+        """Fold the logged torques into the peaks: each servo's peak |torque| / stall, the
+        listener periods it was saturated, and each sample's peaks since the one before."""
+        rows, marks = self._logged, self._sample_rows
+        ratio = np.abs(self._torque_log[:rows]) / self.twin.stall
+        self._saturated_steps += np.count_nonzero(ratio >= SATURATED, axis=0)
+        if marks:
+            peaks = np.zeros((len(marks), len(JOINT_NAMES)))
+            starts = np.array([0] + marks[:-1])
+            filled = np.flatnonzero(starts < np.array(marks))
+            if filled.size:  # the rows up to the last sample, split at each sample
+                peaks[filled] = np.maximum.reduceat(ratio[:marks[-1]], starts[filled], axis=0)
+            np.maximum(peaks[0], self._since, out=peaks[0])  # the rows of the block before
+            np.maximum(self._peak, peaks.max(axis=0), out=self._peak)
+            self._sample_peaks.extend(peaks)
+            self._since[:] = 0.0
+        tail = marks[-1] if marks else 0
+        if rows > tail:  # rows after the last sample belong to the next one
+            np.maximum(self._since, ratio[tail:rows].max(axis=0), out=self._since)
+        self._logged = 0
+        self._sample_rows = []
+
+    @property
+    def peak(self) -> np.ndarray:
+        """Each servo's largest |torque| / stall at the samples so far."""
+        self._reduce_torques()
+        return self._peak
+
+    @property
+    def saturated_steps(self) -> np.ndarray:
+        """Per servo, the listener periods it spent saturated (at least SATURATED)."""
+        self._reduce_torques()
+        return self._saturated_steps
+
+    @property
+    def sample_peaks(self) -> list[np.ndarray]:
+        """Per sample, each servo's largest |torque| / stall since the last sample."""
+        self._reduce_torques()
+        return self._sample_peaks
 
     def _sample(self, twin: Twin) -> None:
         t = twin.time
@@ -138,9 +199,7 @@ class PhysicsObserver:
         ball = twin.ball()
         if ball is not None:
             self.ball_path.append((t, ball[0], ball[1], ball[2]))
-        np.maximum(self.peak, self._since, out=self.peak)
-        self.sample_peaks.append(self._since.copy())
-        self._since[:] = 0.0
+        self._sample_rows.append(self._logged)
 
     def path_samples(self) -> list[tuple[float, float, float, float]]:
         """The body's path: (t, x, y, yaw) at each sample."""
@@ -160,7 +219,8 @@ class PhysicsObserver:
         return max(0, lo - 1)
 
     def primitive_summary(self, name: str, t_start: float, t_end: float) -> dict:
-        self._times = [s[0] for s in self.samples]
+        if len(self._times) != len(self.samples):
+            self._times = [s[0] for s in self.samples]
         i, j = self._index(t_start), self._index(t_end)
         a, b = self.samples[i], self.samples[j]
         rows = self.samples[i + 1:j + 1]

@@ -88,9 +88,20 @@ class Twin:
         self.scene = scene
         self.timestep = timestep
         self.data = mujoco.MjData(self.model)
+        # Views of MjData's arrays, taken once: they alias its buffers for its lifetime,
+        # and each attribute access of MjData builds a new array object.
+        self._qpos_view = self.data.qpos
+        self._xmat_view = self.data.xmat
+        self._ctrl_view = self.data.ctrl
+        self._subtree_com_view = self.data.subtree_com
         m = self.model
         self.joint_names = JOINT_NAMES
         self._actuator = np.array([m.actuator(n).id for n in JOINT_NAMES])
+        first = int(self._actuator[0])
+        if not np.array_equal(self._actuator, first + np.arange(len(JOINT_NAMES))):
+            raise TwinError("cannot build the twin: its actuators are not in joint order")
+        # The actuator arrays are indexed by a slice: a view (cheaper than a fancy index).
+        self._actuators = slice(first, first + len(JOINT_NAMES))
         self._qpos = np.array([m.jnt_qposadr[m.joint(n).id] for n in JOINT_NAMES])
         self._qvel = np.array([m.jnt_dofadr[m.joint(n).id] for n in JOINT_NAMES])
         self.stall = np.array([servo_of(split_joint_name(n)[1]).stall_torque_nm for n in JOINT_NAMES])
@@ -100,6 +111,7 @@ class Twin:
         self._base_qpos = m.jnt_qposadr[m.joint("base").id]
         self._floor = m.geom("floor").id
         self._body_geom = m.geom("body").id
+        self._body_up = (self._base, 8)  # z of the body's up axis, in the xmat rows
         self._ball_qpos = m.jnt_qposadr[m.joint("ball").id] if scene else None
         self._foot_geoms = {}
         for limb in LIMBS:
@@ -110,6 +122,9 @@ class Twin:
                         self._foot_geoms[g] = limb
         #: The limb of each geom that can touch the floor as a foot (geom id -> limb).
         self.foot_limbs = dict(self._foot_geoms)
+        #: Live view of the torque each servo applies, JOINT_NAMES order (read it, do not
+        #: keep it: it changes as the twin steps). joint_torques() gives a copy.
+        self.torque_view = self.data.actuator_force[self._actuators]
         self.torque_on = True
         self.step_listeners: list[Callable[["Twin"], None]] = []
         self._listener_steps = max(1, int(round(LISTENER_PERIOD / timestep)))
@@ -131,14 +146,14 @@ class Twin:
         """Servo goals (radians) by joint name; a goal outside the joint's range is held at
         the range's end by the actuator's control range (the bridge refuses such goals
         before they ever reach the wire)."""
-        ctrl = self.data.ctrl
+        ctrl = self._ctrl_view
         index = {n: i for i, n in enumerate(self.joint_names)}
         for name, angle in targets.items():
             ctrl[self._actuator[index[name]]] = angle
 
     def set_target_vector(self, targets) -> None:
         """All 16 goals at once, in JOINT_NAMES order."""
-        self.data.ctrl[self._actuator] = targets
+        self._ctrl_view[self._actuators] = targets
 
     def set_torque(self, on: bool) -> None:
         """Torque off makes every servo limp (no actuator force; the back-EMF damping stays)."""
@@ -179,29 +194,27 @@ class Twin:
 
     # -- ground truth -------------------------------------------------------------------
     def joint_positions(self) -> np.ndarray:
-        return self.data.qpos[self._qpos]
+        return self._qpos_view[self._qpos]
 
     def joint_velocities(self) -> np.ndarray:
         return self.data.qvel[self._qvel]
 
     def joint_torques(self) -> np.ndarray:
         """The torque each servo applies (N m), JOINT_NAMES order; at most its stall torque."""
-        return self.data.actuator_force[self._actuator]
+        return self.torque_view.copy()
 
     def body(self) -> BodyState:
-        q = self.data.qpos
         a = self._base_qpos
-        w, x, y, z = (float(v) for v in q[a + 3:a + 7])
+        bx, by, bz, w, x, y, z = self._qpos_view[a:a + 7].tolist()
         yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-        up = float(self.data.xmat[self._base][8])
-        return BodyState(float(q[a]), float(q[a + 1]), float(q[a + 2]), yaw,
-                         math.acos(max(-1.0, min(1.0, up))), (w, x, y, z))
+        up = float(self._xmat_view[self._body_up])
+        return BodyState(bx, by, bz, yaw, math.acos(max(-1.0, min(1.0, up))), (w, x, y, z))
 
     def ball(self) -> tuple[float, float, float] | None:
         if self._ball_qpos is None:
             return None
         a = self._ball_qpos
-        return tuple(float(v) for v in self.data.qpos[a:a + 3])
+        return tuple(self._qpos_view[a:a + 3].tolist())
 
     def floor_contacts(self) -> tuple[dict[str, list[tuple[float, float]]], bool]:
         """Per limb, the floor contact points of its foot (world x, y); and whether the
@@ -212,32 +225,41 @@ class Twin:
     def floor_contacts_by_geom(self):
         """floor_contacts, and the contact point of each foot geom touching the floor
         ({geom id: (x, y)}, the last contact of a geom if it has several)."""
-        d = self.data
         by_geom: dict[int, tuple[float, float]] = {}
         feet: dict[str, list[tuple[float, float]]] = {}
+        d = self.data
         n = d.ncon
         if n == 0:
             return feet, False, by_geom
+        # The contact arrays, read at once as Python lists: a dozen contacts are walked
+        # faster in plain Python than through a chain of small numpy operations.
         contacts = d.contact
-        pairs = contacts.geom[:n]  # the contact arrays, read at once (not contact by contact)
-        floor = self._floor
-        on_floor = (pairs[:, 0] == floor) | (pairs[:, 1] == floor)
-        others = np.where(pairs[:, 0] == floor, pairs[:, 1], pairs[:, 0])
-        body_on_floor = bool(np.any(on_floor & (others == self._body_geom)))
-        foot = self._foot_geoms
-        positions = contacts.pos[:n]
-        for i in np.flatnonzero(on_floor):
-            other = int(others[i])
+        pairs = contacts.geom[:n].tolist()
+        positions = contacts.pos[:n, :2].tolist()
+        floor, body_geom, foot = self._floor, self._body_geom, self._foot_geoms
+        body_on_floor = False
+        for (first, second), point in zip(pairs, positions):
+            if first == floor:
+                other = second
+            elif second == floor:
+                other = first
+            else:
+                continue
             limb = foot.get(other)
             if limb is not None:
-                point = (float(positions[i, 0]), float(positions[i, 1]))
-                feet.setdefault(limb, []).append(point)
+                point = tuple(point)
+                if limb in feet:
+                    feet[limb].append(point)
+                else:
+                    feet[limb] = [point]
                 by_geom[other] = point
+            elif other == body_geom:
+                body_on_floor = True
         return feet, body_on_floor, by_geom
 
     def centre_of_mass(self) -> tuple[float, float, float]:
         """The robot's centre of mass (the ball and box excluded)."""
-        return tuple(float(v) for v in self.data.subtree_com[self._base])
+        return tuple(self._subtree_com_view[self._base].tolist())
 
     def state(self) -> TwinState:
         feet, on_floor = self.floor_contacts()

@@ -46,12 +46,12 @@ class ServoUnits:
         self.scales = np.array(scales)
         #: For each servo index, where its joint sits in JOINT_NAMES.
         self.order = np.array([JOINT_NAMES.index(n) for n in joints])
+        #: For each joint of JOINT_NAMES, its servo index.
+        self._servo_of_joint = np.argsort(self.order)
 
     def to_angles(self, values: Sequence[float]) -> np.ndarray:
         """Joint angles in JOINT_NAMES order from servo values in servo-index order."""
-        angles = np.empty(len(JOINT_NAMES))
-        angles[self.order] = (np.asarray(values, dtype=float) - self.offsets) * self.scales
-        return angles
+        return ((np.array(values, dtype=float) - self.offsets) * self.scales)[self._servo_of_joint]
 
     def to_values(self, angles: np.ndarray) -> np.ndarray:
         """Servo values (unrounded) in servo-index order from angles in JOINT_NAMES order."""
@@ -70,6 +70,7 @@ class TwinServos:
         self.units = units
         self._t0: float | None = None
         self._torque_seen = False
+        self._setpoints: list[float] | None = None  # the setpoints the twin's goals hold
         self.on_advance = None  # optional callable(t_twin) after each drive
 
     def drive(self, t: float, setpoints: Sequence[float], torque_on: bool) -> None:
@@ -78,7 +79,10 @@ class TwinServos:
         self._torque_seen = self._torque_seen or torque_on
         if self._torque_seen:
             self.twin.set_torque(torque_on)
-            self.twin.set_target_vector(self.units.to_angles(setpoints))
+            values = list(setpoints)
+            if values != self._setpoints:  # a robot holding still changes no goal
+                self._setpoints = values
+                self.twin.set_target_vector(self.units.to_angles(values))
         self.twin.advance(t - self._t0)
         if self.on_advance is not None:
             self.on_advance(self.twin.time)
