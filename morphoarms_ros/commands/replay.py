@@ -139,6 +139,11 @@ def run_replay(args, *, announce_header: str | None = None,
             print("error: --physics applies to --mode core (the twin replaces the kinematic "
                   "body simulator of the cores)", file=sys.stderr)
             return None, 2
+        import os
+
+        # A replay renders nothing: MuJoCo need not load its OpenGL back end (a third of
+        # its import time); a MUJOCO_GL the user set is kept.
+        os.environ.setdefault("MUJOCO_GL", "disable")
         from morphoarms_ros.twin.physics import TwinError
         from morphoarms_ros.twin.replay import PhysicsRun
 
