@@ -9,7 +9,7 @@ gait_node:
     time_scale: 1.0  # Multiplies every primitive duration
     max_joint_speed: 4.0  # No joint goal moves faster (rad/s); a primitive is slowed down to respect it
     duration:
-      step: 4.0  # One step in any direction (s; paper: 4 s)
+      step: 7.0  # One step in any direction (s; paper: 4 s, without the balance sway)
       rotation: 10.0  # Rotation in place (s; paper: 10 s)
       cancel_rotation: 6.0  # Return to stance after a cancelled rotation, all four limbs (s)
       switch_mode: 15.0  # Mode switch (s; paper: 15 s)
@@ -23,7 +23,11 @@ gait_node:
     step:
       sweep_angle: 0.5235987755982988  # Shoulder extreme of the supporting limbs during a step (rad)
       lead_lift: 0.17453292519943295  # Upper-arm raise of the leading and trailing limbs during the sweep (rad)
+      sweep_time_factor: 3.0  # The sweep's share of a step's time, relative to its joint travel (1: every segment peaks at the same joint speed)
       xi_formula: "paper"  # Lift compensation: paper, corrected (authors' later code) or straight (exact chord)
+    balance:
+      sway: 0.04  # Before a limb is lifted, the body moves until its centre is this far inside the triangle of the other three feet (m); 0 lifts without moving the body (the paper)
+      sway_time_factor: 4.0  # A sway's share of its primitive's time, relative to its joint travel
     rotation:
       angle: 0.5235987755982988  # Shoulder rotation of a turn in place (rad)
     lift:

@@ -8,10 +8,11 @@ import pytest
 
 from firmware_bridge.joints import stance_pose
 from morphoarms_ros.body_sim import BodyPose, BodySimulator, simulate
-from morphoarms_ros.gait import GaitConfig, GaitEngine
+from morphoarms_ros.gait import PAPER_GAIT, GaitConfig, GaitEngine
 from morphoarms_ros.vocabulary import Mode
 
 CONFIG = GaitConfig.from_files()
+PAPER = CONFIG.with_changes(**PAPER_GAIT)
 L_MAX = CONFIG.geometry.stance_reach()
 
 
@@ -34,11 +35,21 @@ def test_standing_still_keeps_the_pose_on_four_feet():
 @pytest.mark.parametrize("word, forward, lateral", [("step_forward", 1, 0), ("step_backward", -1, 0),
                                                     ("step_left", 0, 1), ("step_right", 0, -1)])
 def test_a_step_moves_the_body_straight_along_the_leading_limb(word, forward, lateral):
-    motion = run(word)
+    motion = run(word, PAPER)
     assert motion.forward == pytest.approx(forward * L_MAX, abs=0.003)
     assert motion.lateral == pytest.approx(lateral * L_MAX, abs=0.003)
     assert abs(motion.yaw) < math.radians(0.1)
     assert motion.max_deviation < 0.001
+
+
+@pytest.mark.parametrize("word, forward, lateral", [("step_forward", 1, 0), ("step_left", 0, 1)])
+def test_the_balanced_step_ends_where_the_papers_does_after_swaying_aside(word, forward, lateral):
+    motion = run(word)
+    assert motion.forward == pytest.approx(forward * L_MAX, abs=0.003)
+    assert motion.lateral == pytest.approx(lateral * L_MAX, abs=0.003)
+    assert abs(motion.yaw) < math.radians(0.1)
+    # Before each lift the body moves balance.sway inside the other three feet, and back.
+    assert CONFIG["balance.sway"] - 0.005 < motion.max_deviation < CONFIG["balance.sway"] + 0.02
 
 
 def test_a_step_from_a_turned_pose_goes_along_the_body_heading():
@@ -57,7 +68,7 @@ def test_rotation_turns_the_body_in_place(word, sign):
 
 
 def test_the_paper_xi_beats_the_correction_and_the_exact_one_keeps_the_feet_still():
-    slip = {f: run("step_forward", CONFIG.with_changes(step__xi_formula=f)).slip
+    slip = {f: run("step_forward", PAPER.with_changes(step__xi_formula=f)).slip
             for f in ("paper", "corrected", "straight")}
     assert slip["straight"] < 0.25 * slip["paper"]
     assert slip["paper"] < slip["corrected"]

@@ -9,7 +9,7 @@ import pytest
 
 from firmware_bridge.joints import JOINT_NAMES, LIMBS, STANCE, JointLimits, stance_pose
 from morphoarms_ros.config import load_node_params
-from morphoarms_ros.gait import (GAIT_DEFAULTS, GAIT_PARAMETERS, GaitConfig, GaitEngine,
+from morphoarms_ros.gait import (GAIT_DEFAULTS, GAIT_PARAMETERS, PAPER_GAIT, GaitConfig, GaitEngine,
                                  start_pose)
 from morphoarms_ros.gait.primitives import manipulation_pose
 from morphoarms_ros.kinematics import LimbGeometry, forward_kinematics, limb_angles
@@ -70,15 +70,18 @@ def test_every_primitive_stays_within_limits_and_speed(word, mode, time_scale):
 
 
 def test_durations_are_the_papers_and_scale():
-    engine = GaitEngine(CONFIG)
+    engine = GaitEngine(CONFIG.with_changes(**PAPER_GAIT))
     stance = start_pose(CONFIG, Mode.LOCOMOTION)
     manip = start_pose(CONFIG, Mode.MANIPULATION)
     assert engine.plan("step_forward", Mode.LOCOMOTION, stance)[0].duration == pytest.approx(4.0)
+    balanced = GaitEngine(CONFIG).plan("step_forward", Mode.LOCOMOTION, stance)[0]
+    assert balanced.duration == pytest.approx(CONFIG["duration.step"]) and balanced.duration > 4.0
     assert engine.plan("rotate_left", Mode.LOCOMOTION, stance)[0].duration == pytest.approx(10.0)
     assert engine.plan("switch_mode", Mode.LOCOMOTION, stance)[0].duration == pytest.approx(15.0)
     assert engine.plan("gripper_open", Mode.MANIPULATION, manip)[0].duration == pytest.approx(5.0)
     half = GaitEngine(CONFIG.with_changes(time_scale=2.0))
-    assert half.plan("step_left", Mode.LOCOMOTION, stance)[0].duration == pytest.approx(8.0)
+    assert half.plan("step_left", Mode.LOCOMOTION, stance)[0].duration == pytest.approx(
+        2 * CONFIG["duration.step"])
 
 
 def test_a_too_short_duration_is_stretched_to_the_speed_limit():
@@ -290,8 +293,8 @@ def test_cancel_rotation_returns_safely_to_stance_from_where_it_was():
 def test_events_and_progress():
     engine = GaitEngine(CONFIG)
     result = engine.command("step_forward", 10.0)
-    assert engine.status(12.0).progress == pytest.approx(0.5)
-    assert engine.status(14.0).busy is False
+    assert engine.status((10.0 + result.t_end) / 2).progress == pytest.approx(0.5)
+    assert engine.status(result.t_end).busy is False
     events = engine.pop_events()
     assert [(e.kind, e.primitive, e.t_start, e.t_end) for e in events] == [
         ("started", "step_forward", 10.0, result.t_end), ("finished", "step_forward", 10.0, result.t_end)]

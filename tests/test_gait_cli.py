@@ -18,8 +18,9 @@ def json_lines(capsys, *argv):
 def test_json_lines_are_the_cores_trajectory(capsys):
     lines = json_lines(capsys, "step_right", "--json", "--rate", "20")
     times = [line["t"] for line in lines]
-    assert times == sorted(times) and times[0] == 0.0 and times[-1] == pytest.approx(4.0)
-    assert len(lines) == 81
+    step = GaitConfig.from_files()["duration.step"]
+    assert times == sorted(times) and times[0] == 0.0 and times[-1] == pytest.approx(step)
+    assert len(lines) == round(step * 20) + 1
     assert all(list(line["joints"]) == list(JOINT_NAMES) for line in lines)
     assert lines[0]["joints"] == pytest.approx(stance_pose())
     assert lines[-1]["joints"] == pytest.approx(stance_pose())

@@ -20,8 +20,10 @@ from morphoarms_ros.description.model import Link, RobotModel, Shape
 SATURATION_ERROR_RAD = 0.05
 #: Reflected rotor inertia (kg m^2) of the MX geared motors and of the AX-12A.
 ARMATURE = {"MX": 0.01, "AX": 0.002}
-#: Sliding friction of the feet (PLA/carbon on a lab floor) and of the ball's felt.
-FOOT_FRICTION = 0.8
+#: Sliding friction of the feet (hard plastic fingertips on a lab floor; docs/twin.md
+#: "Foot friction": the gait's sweep drags one foot, and the real robot's 210 mm steps
+#: rule out much more than 0.5) and of the ball's felt.
+FOOT_FRICTION = 0.5
 BALL_FRICTION = 1.0
 #: Contact bits: the floor, box, body and feet are in WORLD_GROUP, fingers and palm in
 #: GRIP_GROUP, the ball in both.

@@ -27,7 +27,8 @@ GAIT_PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("max_joint_speed", 4.0,
               "No joint goal moves faster (rad/s); a primitive is slowed down to respect it",
               (0.1, 20.0)),
-    ParamSpec("duration.step", 4.0, "One step in any direction (s; paper: 4 s)", (0.1, 120.0)),
+    ParamSpec("duration.step", 7.0,
+              "One step in any direction (s; paper: 4 s, without the balance sway)", (0.1, 120.0)),
     ParamSpec("duration.rotation", 10.0, "Rotation in place (s; paper: 10 s)", (0.1, 120.0)),
     ParamSpec("duration.cancel_rotation", 6.0,
               "Return to stance after a cancelled rotation, all four limbs (s)", (0.1, 120.0)),
@@ -46,9 +47,18 @@ GAIT_PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("step.lead_lift", 10 * _DEG,
               "Upper-arm raise of the leading and trailing limbs during the sweep (rad)",
               (0.0, math.pi / 4)),
+    ParamSpec("step.sweep_time_factor", 3.0,
+              "The sweep's share of a step's time, relative to its joint travel (1: every segment "
+              "peaks at the same joint speed)", (0.2, 10.0)),
     ParamSpec("step.xi_formula", "paper",
               "Lift compensation: paper, corrected (authors' later code) or straight (exact chord)",
               choices=XI_FORMULAS),
+    ParamSpec("balance.sway", 0.04,
+              "Before a limb is lifted, the body moves until its centre is this far inside the "
+              "triangle of the other three feet (m); 0 lifts without moving the body (the paper)",
+              (0.0, 0.1)),
+    ParamSpec("balance.sway_time_factor", 4.0,
+              "A sway's share of its primitive's time, relative to its joint travel", (0.2, 20.0)),
     ParamSpec("rotation.angle", 30 * _DEG, "Shoulder rotation of a turn in place (rad)",
               (0.01, math.pi / 2)),
     ParamSpec("lift.upper_arm", 0.0, "Upper arm of a lifted limb (rad)", (-math.pi, math.pi)),
@@ -70,6 +80,12 @@ GAIT_PARAMETERS: tuple[ParamSpec, ...] = (
 )
 
 GAIT_DEFAULTS: Mapping[str, Any] = defaults(GAIT_PARAMETERS)
+
+#: The changes that give the paper's gait exactly: no sway before a lift, the sweep at the
+#: joint speed of every other segment, the paper's 4 s step. On the physics twin this gait
+#: barely walks (docs/twin.md); the defaults add the balance.
+PAPER_GAIT: Mapping[str, Any] = {"balance.sway": 0.0, "step.sweep_time_factor": 1.0,
+                                 "duration.step": 4.0}
 
 
 def _read(params: Mapping[str, Any]) -> dict[str, Any]:

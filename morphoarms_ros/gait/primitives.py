@@ -20,12 +20,18 @@ from morphoarms_ros.kinematics import (LIMB_DIRECTIONS, IKError, forward_kinemat
 #: Leading limb of each step direction (the walking directions are along the limbs).
 STEP_LEADING_LIMB = {"step_forward": "front", "step_backward": "back",
                      "step_left": "left", "step_right": "right"}
+MIRRORED_LIMBS = (LIMBS[0],) + tuple(reversed(LIMBS[1:]))
 OPPOSITE_LIMB = {"front": "back", "back": "front", "left": "right", "right": "left"}
 #: The limb that becomes the manipulator.
 MANIPULATOR_LIMB = "front"
 ARM_DIRECTIONS = {"arm_forward": (1, 0, 0), "arm_backward": (-1, 0, 0), "arm_left": (0, 1, 0),
                   "arm_right": (0, -1, 0), "arm_up": (0, 0, 1), "arm_down": (0, 0, -1)}
 
+#: Moves along the neighbours' edge tried for a sway, smallest first (m).
+SWAY_ALONG_M = tuple(sorted((k * 0.005 * sign for k in range(17) for sign in (1, -1)), key=abs))
+#: Parts of the sway tried when the whole would take a standing limb out of its limits
+#: (after a turn in place every shoulder is at its limit).
+SWAY_FRACTIONS = (1.0, 0.75, 0.5, 0.25)
 THETA1_INIT = -STANCE["upper_arm"]  # positive stance angle of the upper arm (30 deg)
 _STILL = 1e-9
 
@@ -57,7 +63,7 @@ class _Builder:
         self.pose = new
 
     def curve(self, end_changes: Mapping[str, float], fn: Callable[[float], Mapping[str, float]],
-              label: str) -> None:
+              label: str, time_factor: float = 1.0) -> None:
         """A curved path: ``fn(s)`` gives the changing joints, the rest hold."""
         base = dict(self.pose)
         before = to_vector(base)
@@ -68,7 +74,8 @@ class _Builder:
             return to_vector(point)
 
         self.pose.update(end_changes)
-        self.paths.append(Path(before, to_vector(self.pose), curve=at, label=label))
+        self.paths.append(Path(before, to_vector(self.pose), curve=at, label=label,
+                               time_factor=time_factor))
 
     def lifted(self, limb: str, shoulder: float | None = None) -> dict[str, float]:
         changes = {_j(limb, "upper_arm"): self.config["lift.upper_arm"],
@@ -80,14 +87,107 @@ class _Builder:
     def at_stance(self, limb: str) -> bool:
         return all(abs(self.pose[_j(limb, k)] - STANCE[k]) <= _STILL for k in STANCE)
 
+    def on_ground(self, limb: str) -> bool:
+        return self.pose[_j(limb, "upper_arm")] <= STANCE["upper_arm"] + 1e-6
+
     def reposition(self, limb: str, shoulder: float) -> None:
-        """Lift ``limb``, turn its shoulder to ``shoulder``, put it down in stance."""
+        """Lift ``limb``, turn its shoulder to ``shoulder``, put it down in stance; with
+        ``balance.sway``, the body first moves into the triangle of the other three feet
+        and comes back once the limb is down again."""
         if self.at_stance(limb) and abs(self.pose[_j(limb, "shoulder")] - shoulder) <= _STILL:
             return
+        offset = self.sway_offset(limb, shoulder) if self.on_ground(limb) else (0.0, 0.0)
+        standing = [l for l in LIMBS if l != limb and self.on_ground(l)]
+        restore = {l: {_j(l, k): self.pose[_j(l, k)] for k in ("shoulder", "upper_arm", "forearm")}
+                   for l in standing}
+        if offset != (0.0, 0.0):
+            self.shift_body(standing + [limb], offset, f"sway from {limb}")
         self.move(self.lifted(limb), f"lift {limb}")
         self.move({_j(limb, "shoulder"): shoulder}, f"turn {limb}")
-        self.move({_j(limb, "upper_arm"): STANCE["upper_arm"],
-                   _j(limb, "forearm"): STANCE["forearm"]}, f"put down {limb}")
+        down = {_j(limb, "shoulder"): shoulder, _j(limb, "upper_arm"): STANCE["upper_arm"],
+                _j(limb, "forearm"): STANCE["forearm"]}
+        if offset == (0.0, 0.0):
+            self.move(down, f"put down {limb}")
+            return
+        # Put the foot where the stance would, seen from the body once it is back.
+        nominal = forward_kinematics(limb, (shoulder, STANCE["upper_arm"], STANCE["forearm"]),
+                                     self.config.geometry)
+        shifted = (nominal[0] - offset[0], nominal[1] - offset[1], nominal[2])
+        self.move(self._ik(limb, shifted), f"put down {limb}")
+        self.shift_body(standing + [limb], (-offset[0], -offset[1]), f"sway back from {limb}",
+                        end={**restore, limb: down})
+
+    def sway_offset(self, limb: str, shoulder: float) -> tuple[float, float]:
+        """How far to move the body (body frame, m) so that its centre is balance.sway
+        inside the triangle of the three feet other than ``limb``'s (no move if it is
+        already). The move is across the neighbours' edge, plus the smallest move along
+        it that keeps every standing limb, and ``limb`` put down at ``shoulder``, within
+        the joint limits; if none does, the largest part of it that does."""
+        sway = self.config["balance.sway"]
+        if sway <= 0.0:
+            return (0.0, 0.0)
+        i = LIMBS.index(limb)
+        neighbours = (LIMBS[i - 1], LIMBS[(i + 1) % len(LIMBS)])
+        opposite = LIMBS[(i + 2) % len(LIMBS)]
+        geometry = self.config.geometry
+        feet = {l: forward_kinematics(l, limb_angles(self.pose, l), geometry) for l in LIMBS}
+        a, b, c = (feet[l] for l in (*neighbours, opposite))
+        ex, ey = b.x - a.x, b.y - a.y
+        length = math.hypot(ex, ey)
+        ex, ey = ex / length, ey / length
+        nx, ny = -ey, ex  # the edge's normal, pointing at the opposite foot
+        if nx * (c.x - a.x) + ny * (c.y - a.y) < 0:
+            nx, ny = -nx, -ny
+        need = sway - (nx * -a.x + ny * -a.y)
+        if need <= 0.0:
+            return (0.0, 0.0)
+        nominal = forward_kinematics(limb, (shoulder, STANCE["upper_arm"], STANCE["forearm"]),
+                                     geometry)
+        targets = [(l, feet[l]) for l in LIMBS if self.on_ground(l)] + [(limb, nominal)]
+        for fraction in SWAY_FRACTIONS:
+            for along in SWAY_ALONG_M:
+                offset = (fraction * need * nx + along * ex, fraction * need * ny + along * ey)
+                try:
+                    for l, p in targets:
+                        inverse_kinematics(l, (p.x - offset[0], p.y - offset[1], p.z), geometry,
+                                           self.config.limits, near=limb_angles(self.pose, l))
+                except IKError:
+                    continue
+                return offset
+        return (0.0, 0.0)  # the standing limbs are at their limits: lift as the paper does
+
+    def _ik(self, limb: str, target) -> dict[str, float]:
+        try:
+            angles = inverse_kinematics(limb, target, self.config.geometry, self.config.limits,
+                                        near=limb_angles(self.pose, limb))
+        except IKError as exc:
+            raise PlanError(f"cannot sway the body: {exc}") from None
+        return {_j(limb, k): v for k, v in zip(("shoulder", "upper_arm", "forearm"), angles)}
+
+    def shift_body(self, limbs: list[str], offset: tuple[float, float], label: str,
+                   end: Mapping[str, Mapping[str, float]] | None = None) -> None:
+        """Move the body by ``offset`` (body frame at the start, m) over the feet of
+        ``limbs``, which stay where they are on the floor (a straight line, by IK)."""
+        geometry = self.config.geometry
+        feet = {l: forward_kinematics(l, limb_angles(self.pose, l), geometry) for l in limbs}
+        start = {l: limb_angles(self.pose, l) for l in limbs}
+
+        def at(s: float) -> dict[str, float]:
+            changes = {}
+            for l, p in feet.items():
+                target = (p.x - s * offset[0], p.y - s * offset[1], p.z)
+                angles = inverse_kinematics(l, target, geometry, None, near=start[l])
+                changes.update({_j(l, k): v for k, v in zip(("shoulder", "upper_arm", "forearm"), angles)})
+            return changes
+
+        final = {}
+        for l, p in feet.items():
+            final.update(self._ik(l, (p.x - offset[0], p.y - offset[1], p.z)))
+        for l, exact in (end or {}).items():
+            final.update(exact)  # the pose the move is meant to end in, not its IK round-off
+        self.curve(final, lambda s: final if s >= 1.0 else at(s), label,
+                   time_factor=self.config["balance.sway_time_factor"])
+
 
     def all_to_stance(self, order: tuple[str, ...] = LIMBS) -> None:
         """Every limb back to stance one at a time; a limb already off the ground first."""
@@ -144,7 +244,7 @@ def plan_step(config: GaitConfig, word: str, start: Mapping[str, float]) -> Traj
             changes[_j(limb, "forearm")] = STANCE["forearm"] + xi
         return changes
 
-    b.curve(sweep(1.0), sweep, "sweep")
+    b.curve(sweep(1.0), sweep, "sweep", time_factor=config["step.sweep_time_factor"])
     b.move({_j(limb, k): STANCE[k] for limb in (leading, trailing) for k in ("upper_arm", "forearm")},
            f"lower {leading} and {trailing}")
     for limb in side:
@@ -159,7 +259,8 @@ def plan_rotation(config: GaitConfig, word: str, start: Mapping[str, float]) -> 
     b = _Builder(config, start)
     b.all_to_stance()
     b.move({_j(limb, "shoulder"): angle for limb in LIMBS}, "turn all shoulders")
-    b.all_to_stance()
+    # The limbs come back in the turn's own sense, so that both turns are mirror images.
+    b.all_to_stance(LIMBS if angle > 0 else MIRRORED_LIMBS)
     return b.trajectory(word, config.duration("rotation"))
 
 

@@ -44,6 +44,8 @@ class Path:
     end: Vector
     curve: Callable[[float], Vector] | None = None
     label: str = ""
+    #: Multiplies the path's share of its trajectory's time (timed()).
+    time_factor: float = 1.0
 
     def at(self, s: float) -> Vector:
         if self.curve is not None:
@@ -126,7 +128,7 @@ class Trajectory:
         steps = int(math.floor(self.duration * rate + 1e-9))
         for i in range(steps + 1):
             yield i / rate
-        if steps / rate < self.duration:
+        if self.duration - steps / rate > 1e-9:  # not the last sample again, rounded
             yield self.duration
 
     def segment_labels(self) -> list[tuple[float, float, str]]:
@@ -140,8 +142,8 @@ class PlanError(ValueError):
 
 def timed(name: str, start: Vector, paths: Sequence[Path], duration: float,
           max_speed: float, limits: JointLimits, min_duration: float = 0.0) -> Trajectory:
-    """Share ``duration`` among ``paths`` in proportion to their path speed, so every
-    segment peaks at the same joint speed; stretch the whole if that peak would exceed
+    """Share ``duration`` among ``paths`` in proportion to their path speed (times each
+    path's time_factor), so every segment peaks at the same joint speed; stretch the whole if that peak would exceed
     ``max_speed``. Raises PlanError if any path leaves ``limits``."""
     moving = [p for p in paths if not p.is_still()]
     for path in moving:
@@ -152,8 +154,8 @@ def timed(name: str, start: Vector, paths: Sequence[Path], duration: float,
             raise PlanError(f"out of limits{where}: {exc}") from None
     if not moving:
         return Trajectory(name, (), (), start)
-    weights = [max(p.path_speed(), 1e-9) for p in moving]
+    weights = [max(p.path_speed(), 1e-9) * p.time_factor for p in moving]
     total_weight = sum(weights)
-    needed = SMOOTHSTEP_PEAK * total_weight / max_speed
+    needed = SMOOTHSTEP_PEAK * total_weight / (max_speed * min(p.time_factor for p in moving))
     total = max(duration, needed, min_duration)
     return Trajectory(name, tuple(moving), tuple(total * w / total_weight for w in weights), start)
