@@ -130,12 +130,14 @@ def test_the_wire_moves_the_twin_in_both_profiles(profile):
     from morphoarms_ros.session.core_replay import ReplaySettings
 
     wired = WiredTwin(ReplaySettings(profile=profile), scene=None)
+    wired.run_until(2.0)  # past the bridge's start-up writes
     wired.run_commands(["step_forward"])
     report = wired.report()
     (step,) = report["primitives"]
-    assert step["name"] == "step_forward" and step["t_end"] - step["t_start"] == pytest.approx(4.0)
-    # The body moved forward (how far is what docs/twin.md studies) and did not tip.
-    assert step["dx"] > 0.005 and not report["tipped_over"]
+    duration = wired.pipeline.gait_config["duration.step"]
+    assert step["name"] == "step_forward" and step["t_end"] - step["t_start"] == pytest.approx(duration)
+    # The balanced step walks: most of the kinematic 0.23 m forward, little aside, no tip.
+    assert step["dx"] > 0.15 and abs(step["dy"]) < 0.05 and not report["tipped_over"]
     assert wired.servos.present().shape == (16,)
     assert report["final_body_pose"]["z"] > 0.3
 
