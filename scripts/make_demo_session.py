@@ -33,8 +33,9 @@ from morphoarms_ros.vocabulary import Mode  # noqa: E402
 RATE_HZ = 30.0
 TIME_SCALE = 0.5
 #: Seconds from one gesture to the next, per command kind, at TIME_SCALE 0.5: the
-#: primitive's duration (steps are slowed by max_joint_speed to about 3.1 s) plus margin.
-GAP = {"step": 3.7, "rotate": 5.8, "switch": 8.3, "gripper": 3.1, "arm": 0.9}
+#: primitive's duration (the balanced step is slowed by max_joint_speed to about 6.8 s)
+#: plus margin.
+GAP = {"step": 7.4, "rotate": 5.8, "switch": 8.3, "gripper": 3.1, "arm": 0.9}
 HOLD_ARM = Motion(hold_time=1.2)  # held out: arm commands repeat every 0.5 s
 
 
@@ -58,7 +59,6 @@ def script() -> list[tuple[ScriptedGesture, Motion]]:
         ("right", "step_forward", L, None, 1.4),   # too early: the first step still runs
         ("right", "step_forward", L, None, None),
         ("right", "step_forward", L, None, None),
-        ("right", "step_forward", L, None, None),
         ("right", "step_left", L, None, None),
         ("left", "rotate_left", L, None, None),
         ("left", "switch_mode", L, None, None),
@@ -77,7 +77,6 @@ def script() -> list[tuple[ScriptedGesture, Motion]]:
         # walk back to the start
         ("left", "rotate_right", L, None, None),
         ("right", "step_right", L, None, None),
-        ("right", "step_backward", L, None, None),
         ("right", "step_backward", L, None, None),
         ("right", "step_backward", L, None, None),
         ("right", "step_backward", L, None, None),

@@ -13,7 +13,8 @@ import pytest
 from morphoarms_ros.session.bags import SessionBag
 from morphoarms_ros.session.core_replay import replay_core, settings_for_bag
 from morphoarms_ros.session.scripted import (SHORT_SESSION, SHORT_SESSION_PARAMS,
-                                             task_session_gestures, write_scripted_session)
+                                             task_round, task_session_gestures,
+                                             write_scripted_session)
 from tests.helpers import process, wait_for
 
 pytestmark = [pytest.mark.ros]
@@ -50,8 +51,9 @@ def test_lockstep_report_equals_core_mode_on_the_demo_session():
 def test_lockstep_report_equals_core_mode_on_a_long_session_ticks_profile(tmp_path):
     from morphoarms_ros.session.lockstep import replay_lockstep
 
-    bag = write_scripted_session(tmp_path / "long", task_session_gestures(230.0), rate=100,
-                                 duration=230.0, noise=0.001)
+    length = 2 * task_round()[1] + 4.0  # two rounds of the task
+    bag = write_scripted_session(tmp_path / "long", task_session_gestures(length), rate=100,
+                                 duration=length, noise=0.001)
     settings = settings_for_bag(bag, profile="ticks")
     core = replay_core(bag, settings, trace=False).report
     ros = replay_lockstep(bag, settings, trace=False).report

@@ -6,6 +6,7 @@ from pathlib import Path
 from typing import Iterable
 
 from morphoarms_ros import topics
+from morphoarms_ros.gait.config import PAPER_GAIT
 from morphoarms_ros.session.bags import BagWriter, default_qos, session_typestore
 
 #: A plausible wall-clock epoch for the first sample (2023-11-14).
@@ -47,8 +48,15 @@ def gait_params_yaml(**gait_params) -> str:
     """A session_params.yaml setting gait_node parameters (e.g. time_scale=0.25)."""
     import yaml
 
+    nested: dict = {}
+    for name, value in gait_params.items():  # "balance.sway" -> balance: {sway: ...}
+        *groups, leaf = name.split(".")
+        level = nested
+        for group in groups:
+            level = level.setdefault(group, {})
+        level[leaf] = value
     return ("# Parameters this session was recorded with, applied over config/ by both "
-            "replay modes.\n" + yaml.safe_dump({"gait_node": {"ros__parameters": gait_params}}))
+            "replay modes.\n" + yaml.safe_dump({"gait_node": {"ros__parameters": nested}}))
 
 
 def write_scripted_session(out: str | Path, gestures, rate: float = 100.0,
@@ -70,39 +78,58 @@ SHORT_SESSION = [
     (5.5, "right", "step_left"), (9.0, "left", "switch_mode"),
     (13.5, "left", "gripper_open"), (15.5, "left", "switch_mode"),
 ]
-SHORT_SESSION_PARAMS = {"time_scale": 0.25}
+#: The paper's gait (PAPER_GAIT), so that the short session's timing stays that of the
+#: paper's primitives.
+SHORT_SESSION_PARAMS = {"time_scale": 0.25, **PAPER_GAIT}
 
 
-#: One round of the paper's task at its durations (time_scale 1): (t from the round's
-#: start, hand, command, mode); a round takes TASK_ROUND_S. Long generated sessions (tests,
-#: benchmarks) repeat it.
-TASK_ROUND = [(0.0, "right", "step_forward", "locomotion"),
-              (4.8, "right", "step_forward", "locomotion"),
-              (9.6, "right", "step_left", "locomotion"), (14.4, "left", "rotate_left", "locomotion"),
-              (25.2, "left", "switch_mode", "locomotion"),
-              (41.0, "right", "arm_forward", "manipulation"),
-              (42.2, "right", "arm_down", "manipulation"),
-              (43.4, "left", "gripper_open", "manipulation"),
-              (49.2, "left", "gripper_close", "manipulation"),
-              (55.0, "right", "arm_up", "manipulation"),
-              (56.2, "left", "gripper_open", "manipulation"),
-              (62.0, "left", "gripper_close", "manipulation"),
-              (68.0, "left", "switch_mode", "manipulation"),
-              (83.8, "left", "rotate_right", "locomotion"),
-              (94.6, "right", "step_right", "locomotion"),
-              (99.4, "right", "step_backward", "locomotion"),
-              (104.2, "right", "step_backward", "locomotion")]
-TASK_ROUND_S = 110.0
+#: One round of the paper's task at the default gait's durations: (hand, command, mode).
+#: Each gesture comes ROUND_MARGIN_S after the previous command's primitive has ended
+#: (task_round()). Long generated sessions (tests, benchmarks) repeat it.
+TASK_ROUND_COMMANDS = [
+    ("right", "step_forward", "locomotion"), ("right", "step_forward", "locomotion"),
+    ("right", "step_left", "locomotion"), ("left", "rotate_left", "locomotion"),
+    ("left", "switch_mode", "locomotion"), ("right", "arm_forward", "manipulation"),
+    ("right", "arm_down", "manipulation"), ("left", "gripper_open", "manipulation"),
+    ("left", "gripper_close", "manipulation"), ("right", "arm_up", "manipulation"),
+    ("left", "gripper_open", "manipulation"), ("left", "gripper_close", "manipulation"),
+    ("left", "switch_mode", "manipulation"), ("left", "rotate_right", "locomotion"),
+    ("right", "step_right", "locomotion"), ("right", "step_backward", "locomotion"),
+    ("right", "step_backward", "locomotion")]
+#: Seconds from the end of a primitive to the next gesture (the recogniser needs about
+#: 0.5 s of held hand to read it).
+ROUND_MARGIN_S = 0.8
+#: The shortest time from one gesture to the next (out, held, back to neutral).
+ROUND_MIN_GAP_S = 1.2
+
+
+def task_round() -> tuple[list[tuple[float, str, str, str]], float]:
+    """The round's gestures as (t from the round's start, hand, command, mode), and the
+    round's length (s), timed by the default gait's planned durations."""
+    from morphoarms_ros.gait import GaitConfig, GaitEngine, start_pose
+    from morphoarms_ros.vocabulary import Mode
+
+    config = GaitConfig.from_files()
+    engine = GaitEngine(config)
+    mode = Mode.LOCOMOTION
+    pose = start_pose(config, mode)
+    t, gestures = 0.0, []
+    for hand, word, mode_name in TASK_ROUND_COMMANDS:
+        gestures.append((t, hand, word, mode_name))
+        trajectory, mode = engine.plan(word, mode, pose)
+        pose = trajectory.sample(trajectory.duration)
+        t += max(trajectory.duration + ROUND_MARGIN_S, ROUND_MIN_GAP_S)
+    return gestures, t
 
 
 def task_session_gestures(length: float, first: float = 2.0) -> list[tuple]:
     """As many rounds of the task as fit in ``length`` seconds, the first at ``first``."""
     from morphoarms_ros.vocabulary import Mode
 
+    round_gestures, round_s = task_round()
     gestures = []
     start = first
-    while start + TASK_ROUND_S <= length:
-        gestures += [(start + t, hand, word, Mode.parse(mode))
-                     for t, hand, word, mode in TASK_ROUND]
-        start += TASK_ROUND_S
+    while start + round_s <= length:
+        gestures += [(start + t, hand, word, Mode.parse(mode)) for t, hand, word, mode in round_gestures]
+        start += round_s
     return gestures
