@@ -25,6 +25,8 @@ ARMATURE = {"MX": 0.01, "AX": 0.002}
 #: rule out much more than 0.5) and of the ball's felt.
 FOOT_FRICTION = 0.5
 BALL_FRICTION = 1.0
+#: Gripper angle at which the two fingertips touch (model.py: closed is 0 rad).
+FINGERS_MEET_RAD = 0.0
 #: Contact bits: the floor, box, body and feet are in WORLD_GROUP, fingers and palm in
 #: GRIP_GROUP, the ball in both.
 WORLD_GROUP, GRIP_GROUP = 1, 2
@@ -94,8 +96,13 @@ def _body(parent: ET.Element, link: Link, children: dict[str, list[Link]]) -> No
     if joint is not None:
         family = "AX" if (joint.servo is None or joint.servo.name.startswith("AX")) else "MX"
         damping = joint.servo.back_emf_damping if joint.servo else 0.0
+        lower = joint.lower
+        if family == "AX":
+            # Closed fingers meet at the tip and cannot pass each other: a hard stop, which
+            # carries the floor's load on a standing foot (a goal below it only squeezes).
+            lower = max(lower, FINGERS_MEET_RAD)
         ET.SubElement(body, "joint", name=joint.name, type="hinge", axis=_f(joint.axis),
-                      range=f"{joint.lower:.17g} {joint.upper:.17g}", damping=f"{damping:.9g}",
+                      range=f"{lower:.17g} {joint.upper:.17g}", damping=f"{damping:.9g}",
                       armature=f"{ARMATURE[family]:g}")
     for shape in link.shapes:
         _shape(body, shape)
@@ -130,7 +137,8 @@ def _box(world: ET.Element, scene: Scene) -> None:
                       rgba="0.6 0.4 0.2 1")
 
 
-def to_mjcf(model: RobotModel, scene: Scene | None = None, timestep: float = 0.002) -> str:
+def to_mjcf(model: RobotModel, scene: Scene | None = None, timestep: float = 0.002,
+            foot_friction: float = FOOT_FRICTION) -> str:
     """The MJCF document: floor, the robot on a free joint (standing at the origin, or at
     the scene's start pose), 16 position actuators named after the joints, and with a
     scene the ball (free body) and the open box."""
@@ -139,7 +147,7 @@ def to_mjcf(model: RobotModel, scene: Scene | None = None, timestep: float = 0.0
     ET.SubElement(root, "option", timestep=f"{timestep:g}", integrator="implicitfast",
                   cone="elliptic", impratio="10")
     default = ET.SubElement(root, "default")
-    ET.SubElement(default, "geom", friction=f"{FOOT_FRICTION:g} 0.02 0.002", condim="3",
+    ET.SubElement(default, "geom", friction=f"{foot_friction:g} 0.02 0.002", condim="3",
                   rgba="0.25 0.25 0.3 1")
     visual = ET.SubElement(root, "visual")
     ET.SubElement(visual, "global", offwidth="640", offheight="480")

@@ -100,7 +100,11 @@ class PhysicsObserver:
         self.ball_path: list[tuple[float, float, float, float]] = []
         self._since = np.zeros(len(JOINT_NAMES))
         self._next_sample = 0.0
-        self._anchors: dict[int, tuple[float, float]] = {}
+        #: A foot's slip is the mean of its fingertips'.
+        self._tips_per_foot = {limb: sum(1 for l in twin.foot_limbs.values() if l == limb)
+                               for limb in LIMBS}
+        #: Per foot geom in contact: where it touched down, and the farthest it strayed.
+        self._anchors: dict[int, tuple[float, float, float]] = {}
 
     def attach(self) -> "PhysicsObserver":
         self.twin.step_listeners.append(self._on_step)
@@ -123,17 +127,22 @@ class PhysicsObserver:
         body = twin.body()
         if self.tipped_at is None and (body.tilt > TIP_TILT_RAD or body_on_floor):
             self.tipped_at = t
-        # Slip: how far each foot geom's contact point moves while it stays in contact.
+        # Slip: how far each foot geom's contact strays from where it touched down (the
+        # largest distance per stance, so a rolling fingertip's jitter is not summed).
         slip = 0.0
         anchors = self._anchors
         limb_of = twin.foot_limbs
+        kept = {}
         for geom, (x, y) in by_geom.items():
-            old = anchors.get(geom)
-            if old is not None:
-                moved = math.hypot(x - old[0], y - old[1])
-                self.slip[limb_of[geom]] += moved
-                slip += moved
-        self._anchors = by_geom
+            x0, y0, strayed = anchors.get(geom, (x, y, 0.0))
+            distance = math.hypot(x - x0, y - y0)
+            if distance > strayed:
+                share = (distance - strayed) / self._tips_per_foot[limb_of[geom]]
+                self.slip[limb_of[geom]] += share
+                slip += share
+                strayed = distance
+            kept[geom] = (x0, y0, strayed)
+        self._anchors = kept
         self.samples.append((t, body.x, body.y, body.yaw, margin, slip))
         ball = twin.ball()
         if ball is not None:

@@ -16,7 +16,7 @@ from typing import Callable, Mapping
 import numpy as np
 
 from firmware_bridge.joints import JOINT_NAMES, LIMBS, split_joint_name, stance_pose
-from morphoarms_ros.description.mjcf import SCENES, Scene, to_mjcf
+from morphoarms_ros.description.mjcf import FOOT_FRICTION, SCENES, Scene, to_mjcf
 from morphoarms_ros.description.model import DescriptionError, RobotModel, model_from_config, servo_of
 
 #: Period at which step listeners (the observer) see the twin (s of twin time).
@@ -70,7 +70,8 @@ class Twin:
     ``state()`` reads the ground truth."""
 
     def __init__(self, robot: RobotModel | None = None, scene: Scene | str | None = "paper_task",
-                 timestep: float = 0.002, settle: float = SETTLE_S):
+                 timestep: float = 0.002, settle: float = SETTLE_S,
+                 foot_friction: float = FOOT_FRICTION):
         mujoco = require_mujoco()
         self._mj = mujoco
         if isinstance(scene, str):
@@ -79,9 +80,11 @@ class Twin:
             scene = SCENES[scene]
         if not (isinstance(timestep, (int, float)) and 1e-5 <= timestep <= 0.01):
             raise TwinError(f"timestep must be within 1e-5..0.01 s, got {timestep!r}")
+        if not (isinstance(foot_friction, (int, float)) and 0.05 <= foot_friction <= 2.0):
+            raise TwinError(f"foot_friction must be within 0.05..2, got {foot_friction!r}")
         try:
             self.robot = robot or model_from_config()
-            xml = to_mjcf(self.robot, scene, timestep)
+            xml = to_mjcf(self.robot, scene, timestep, foot_friction)
             self.model = mujoco.MjModel.from_xml_string(xml)
         except (DescriptionError, ValueError) as exc:
             raise TwinError(f"cannot build the twin: {exc}") from None
