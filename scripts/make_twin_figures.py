@@ -43,6 +43,7 @@ KINDS = ("shoulder", "upper_arm", "forearm", "gripper")
 WARMUP_S = 2.0
 GAITS = {"balanced": {}, "paper": dict(PAPER_GAIT)}
 FRICTIONS = (0.3, 0.5, 0.8)
+XI_FRICTIONS = (0.4, FOOT_FRICTION, 0.6)
 
 
 def kinematic(config: GaitConfig, words, mode=Mode.LOCOMOTION):
@@ -126,14 +127,22 @@ def friction_study(timestep: float, steps: int = 5) -> dict:
 
 
 def xi_study(timestep: float, steps: int = 10) -> dict:
+    """Each xi formula, `steps` steps forward, at the default feet friction and either side
+    of it (one run is one sample of a sensitive process: the ranking must hold across)."""
     base = GaitConfig.from_files()
     out = {}
     for formula in FORMULAS:
-        out[formula] = walk(["step_forward"] * steps, timestep, **{"step.xi_formula": formula})
+        runs = {mu: walk(["step_forward"] * steps, timestep, mu, **{"step.xi_formula": formula})
+                for mu in XI_FRICTIONS}
         k = kinematic(base.with_changes(step__xi_formula=formula), ["step_forward"] * steps)
-        out[formula].update({"kin_forward_m": k.forward, "kin_lateral_m": k.lateral,
-                             "kin_heading_deg": math.degrees(k.yaw), "kin_slip_m": k.slip,
-                             "kin_path": [(p.x, p.y) for p in k.poses[::10]]})
+        out[formula] = {"runs": runs, "path": runs[FOOT_FRICTION]["path"],
+                        "kin_forward_m": k.forward, "kin_lateral_m": k.lateral,
+                        "kin_heading_deg": math.degrees(k.yaw), "kin_slip_m": k.slip,
+                        "kin_path": [(p.x, p.y) for p in k.poses[::10]]}
+        for key in ("forward_m", "lateral_m", "slip_m"):
+            out[formula][f"mean_{key}"] = sum(r[key] for r in runs.values()) / len(runs)
+        out[formula]["mean_abs_heading_drift_deg"] = sum(
+            abs(r["heading_drift_deg"]) for r in runs.values()) / len(runs)
     return out
 
 
@@ -155,7 +164,11 @@ def grasp_frame(force: bool) -> None:
     arm_to(twin, wired.say, lambda: np.array(twin.ball()))
     wired.run_commands(["gripper_close"])
     arm_to(twin, wired.say, twin.data.site("front_grasp").xpos + np.array([0.0, 0.0, 0.1]))
-    print(f"grasp: the ball at {np.round(twin.ball(), 3).tolist()} (m), lifted by the fingers")
+    held = twin.ball()[2] > 0.08
+    print(f"grasp: the ball at {np.round(twin.ball(), 3).tolist()} (m), "
+          + ("lifted by the fingers" if held else "NOT held: no frame drawn"))
+    if not held:
+        return
     try:
         print(f"wrote {render_frame(twin, path).relative_to(REPO)}")
     except RenderError as exc:
@@ -254,18 +267,24 @@ def main() -> int:
         print(f"| {gait} | {mu:g} | {r['forward_m']:.3f} | {r['lateral_m']:.3f} | "
               f"{r['heading_drift_deg']:.1f} | {r['slip_m']:.2f} | {r['min_margin_m'] * 100:.1f} |")
     print()
-    print("| xi formula | forward (m) | lateral (m) | heading drift (deg) | slip (m) | min margin (cm) "
-          "| kinematic forward (m), heading (deg) |")
+    print("| xi formula | feet friction | forward (m) | lateral (m) | heading drift (deg) | slip (m) "
+          "| min margin (cm) |")
     print("|---|---|---|---|---|---|---|")
     for formula, r in xi.items():
-        print(f"| {formula} | {r['forward_m']:.3f} | {r['lateral_m']:.3f} | {r['heading_drift_deg']:.1f} "
-              f"| {r['slip_m']:.2f} | {r['min_margin_m'] * 100:.1f} | {r['kin_forward_m']:.3f}, "
-              f"{r['kin_heading_deg']:.1f} |")
+        for mu, run in r["runs"].items():
+            print(f"| {formula} | {mu:g} | {run['forward_m']:.3f} | {run['lateral_m']:.3f} | "
+                  f"{run['heading_drift_deg']:.1f} | {run['slip_m']:.2f} | {run['min_margin_m'] * 100:.1f} |")
+        print(f"| **{formula}, mean** | | **{r['mean_forward_m']:.3f}** | {r['mean_lateral_m']:.3f} | "
+              f"**{r['mean_abs_heading_drift_deg']:.1f}** (mean abs) | {r['mean_slip_m']:.2f} | |")
+    print()
+    print("kinematic, 10 steps: " + ", ".join(
+        f"{formula} {r['kin_forward_m']:.3f} m, {r['kin_heading_deg']:.1f} deg" for formula, r in xi.items()))
     if args.json:
         strip = lambda r: {k: v for k, v in r.items() if "path" not in k}  # noqa: E731
         Path(args.json).write_text(json.dumps({
             "primitives": tables, "friction": {f"{g} {mu}": strip(r) for (g, mu), r in friction.items()},
-            "xi": {f: strip(r) for f, r in xi.items()}}, indent=1))
+            "xi": {f: {**strip(r), "runs": {str(mu): strip(run) for mu, run in r["runs"].items()}}
+                   for f, r in xi.items()}}, indent=1))
     primitive_figure(tables, args.force)
     colours = {"balanced": "tab:blue", "paper": "tab:red"}
     widths = {0.3: 0.8, 0.5: 2.2, 0.8: 1.2}
@@ -276,7 +295,7 @@ def main() -> int:
                  "5 steps forward on the twin: the two gaits at three feet frictions",
                  "twin_friction.png", args.force)
     paths_figure({f"{formula} (physics)": (r, {"color": COLOURS[formula]}) for formula, r in xi.items()},
-                 "10 steps forward, balanced gait: body path per xi formula", "twin_xi.png", args.force,
+                 f"10 steps forward, balanced gait, feet friction {FOOT_FRICTION:g}: body path per xi formula", "twin_xi.png", args.force,
                  {f"{formula} (kinematic)": (r["kin_path"], {"color": COLOURS[formula], "ls": ":"})
                   for formula, r in xi.items()})
     grasp_frame(args.force)
