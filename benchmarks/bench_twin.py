@@ -4,14 +4,16 @@
 The paper-length session of bench_replay.py (7:34, both hands at 100 Hz, the task at the
 paper's durations) is written to a temporary bag; then:
 
-- speed: ``morphoarms replay BAG --physics`` as a process, start-up included, in core
-  mode with the twin behind the simulated STM32 (aim > 20x real time);
-- convergence: the same replay at the default time step and at half of it, and how much
-  the figures of the physics report change (aim < 2 %).
+- speed: ``morphoarms replay BAG --physics --json R`` as a process (what the user types:
+  default options, start-up included), ``--runs`` times; wall and CPU time, the real-time
+  ratio of each, and the load average of the machine before each run (aim > 20x wall);
+- convergence: the same replay in process at the default time step and at half of it,
+  and how much the figures of the physics report change (aim < 2 %); ``--finer`` adds a
+  quarter of the default step.
 
-    .venv/bin/python benchmarks/bench_twin.py [--quick]
+    scripts/ros-env.sh .venv/bin/python benchmarks/bench_twin.py [--quick] [--runs N] [--finer]
 
-``--quick`` uses a 120 s session (one round of the task).
+``--quick`` uses a session of one round of the task (about 135 s).
 """
 from __future__ import annotations
 
@@ -33,6 +35,8 @@ sys.path.insert(0, str(REPO / "benchmarks"))
 
 from bench_replay import PAPER_SESSION_S, write_session  # noqa: E402
 
+DEFAULT_TIMESTEP = 0.002
+
 
 def replay_process(bag: Path, out: Path) -> tuple[float, float, dict]:
     """Wall and CPU seconds of ``morphoarms replay BAG --physics`` and its physics report."""
@@ -50,45 +54,96 @@ def replay_process(bag: Path, out: Path) -> tuple[float, float, dict]:
 
 
 def figures(physics: dict) -> dict[str, float]:
-    """The report's figures that the convergence check compares."""
-    steps = [p for p in physics["primitives"] if p["name"].startswith("step_")]
-    turns = [p for p in physics["primitives"] if p["name"].startswith("rotate_")]
+    """The report's figures that the convergence check compares (those of docs/twin.md)."""
+    primitives = physics["primitives"]
+    steps = [p for p in primitives if p["name"].startswith("step_")]
+    turns = [p for p in primitives if p["name"].startswith("rotate_")]
     final = physics["final_body_pose"]
+    peaks = physics["peak_torque_ratio"]
+    margin = physics["min_stability_margin_m"]
+
+    def peak(kind: str) -> float:
+        return max(v for k, v in peaks.items() if k.endswith(kind))
+
+    def mean(values) -> float:  # nan when the session has no such primitive
+        values = list(values)
+        return statistics.fmean(values) if values else math.nan
+
     return {
-        "step displacement, mean (m)": statistics.fmean(math.hypot(p["dx"], p["dy"]) for p in steps),
-        "rotation, mean abs(dyaw) (rad)": statistics.fmean(abs(p["dyaw"]) for p in turns),
+        "step displacement, mean (m)": mean(math.hypot(p["dx"], p["dy"]) for p in steps),
+        "rotation, mean abs(dyaw) (rad)": mean(abs(p["dyaw"]) for p in turns),
+        "slip per step, mean (m)": mean(p["slip_m"] for p in steps),
+        "min stability margin (m)": math.nan if margin is None else margin,
+        "peak torque ratio, upper arms": peak("upper_arm"),
+        "peak torque ratio, forearms": peak("forearm"),
+        "peak torque ratio, grippers": peak("gripper"),
+        "time at stall, all servos (s)": sum(physics["saturated_s"].values()),
         "final distance from start (m)": math.hypot(final["x"] - 2.0, final["y"] - 1.0),
-        "peak torque ratio, upper arms": max(v for k, v in physics["peak_torque_ratio"].items()
-                                             if k.endswith("upper_arm")),
-        "peak torque ratio, grippers": max(v for k, v in physics["peak_torque_ratio"].items()
-                                           if k.endswith("gripper")),
         "slip, all feet (m)": sum(physics["slip_m"].values()),
     }
 
 
+def change_percent(value: float, reference: float) -> float:
+    return abs(value - reference) / max(abs(reference), 1e-12) * 100
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--quick", action="store_true", help="one round of the task")
+    parser.add_argument("--runs", type=int, default=3, help="replays as a process (default 3)")
+    parser.add_argument("--finer", action="store_true",
+                        help="convergence also at a quarter of the default time step")
     args = parser.parse_args()
-    length = 120.0 if args.quick else PAPER_SESSION_S
+    if args.runs < 1:
+        parser.error("--runs must be at least 1")
+    if args.quick:
+        from morphoarms_ros.session.scripted import task_round
+
+        length = float(math.ceil(task_round()[1] + 8.0))  # the round starts at 2 s; run-on
+    else:
+        length = float(PAPER_SESSION_S)
     from morphoarms_ros.twin.replay import replay_physics
 
     with tempfile.TemporaryDirectory() as tmp:
         bag = write_session(Path(tmp), length, "mcap")
-        elapsed, cpu, physics = replay_process(bag, Path(tmp) / "report.json")
-        print(f"physics replay of a {length:.0f} s session, as a process: {elapsed:.1f} s wall, "
-              f"{length / elapsed:.1f}x real time (aim > 20x); {cpu:.1f} s of CPU, "
-              f"{length / cpu:.1f}x real time per CPU second (load average now "
-              f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores)")
-        base = figures(replay_physics(bag, timestep=0.002).physics)
-        half = figures(replay_physics(bag, timestep=0.001).physics)
-    print("\n| figure | dt 2 ms | dt 1 ms | change |\n|---|---:|---:|---:|")
-    worst = 0.0
-    for name, value in base.items():
-        change = abs(half[name] - value) / max(abs(half[name]), 1e-12) * 100
-        worst = max(worst, change)
-        print(f"| {name} | {value:.4f} | {half[name]:.4f} | {change:.1f} % |")
-    print(f"\nlargest change when the time step is halved: {worst:.1f} % (aim < 2 %)")
+        print(f"physics replay of a {length:.0f} s session as a process "
+              f"(morphoarms replay BAG --physics --json R), {os.cpu_count()} cores:\n")
+        print("| run | load average before | wall (s) | real time, wall | CPU (s) | real time per CPU s |")
+        print("|---:|---:|---:|---:|---:|---:|")
+        walls, cpus = [], []
+        for run in range(1, args.runs + 1):
+            load = os.getloadavg()[0]
+            out = Path(tmp) / f"report_{run}.json"
+            elapsed, cpu, _ = replay_process(bag, out)
+            walls.append(elapsed)
+            cpus.append(cpu)
+            print(f"| {run} | {load:.2f} | {elapsed:.1f} | {length / elapsed:.1f}x | {cpu:.1f} | "
+                  f"{length / cpu:.1f}x |", flush=True)
+        best, median = min(walls), statistics.median(walls)
+        print(f"\nwall: best {best:.1f} s = {length / best:.1f}x, median {median:.1f} s = "
+              f"{length / median:.1f}x real time (aim > 20x); CPU: best {min(cpus):.1f} s = "
+              f"{length / min(cpus):.1f}x, median {statistics.median(cpus):.1f} s = "
+              f"{length / statistics.median(cpus):.1f}x; load average now {os.getloadavg()[0]:.2f}")
+
+        timesteps = [DEFAULT_TIMESTEP, DEFAULT_TIMESTEP / 2] + ([DEFAULT_TIMESTEP / 4] if args.finer else [])
+        results = []
+        for dt in timesteps:
+            start = time.monotonic()
+            results.append(figures(replay_physics(bag, timestep=dt).physics))
+            print(f"in process at dt {dt * 1e3:g} ms: {time.monotonic() - start:.1f} s wall", flush=True)
+    names = [f"dt {dt * 1e3:g} ms" for dt in timesteps]
+    header = "| figure | " + " | ".join(names) + " | " + " | ".join(
+        f"change {a} -> {b}" for a, b in zip(names, names[1:])) + " |"
+    print("\n" + header + "\n|---|" + "---:|" * (2 * len(timesteps) - 1))
+    worst = [0.0] * (len(timesteps) - 1)
+    for name in results[0]:
+        values = [r[name] for r in results]
+        changes = [change_percent(a, b) for a, b in zip(values, values[1:])]
+        worst = [max(w, c) for w, c in zip(worst, changes)]
+        print(f"| {name} | " + " | ".join(f"{v:.4f}" for v in values) + " | "
+              + " | ".join(f"{c:.1f} %" for c in changes) + " |")
+    for (a, b), w in zip(zip(names, names[1:]), worst):
+        print(f"\nlargest change from {a} to {b}: {w:.1f} % (aim < 2 %)")
     return 0
 
 
