@@ -174,26 +174,30 @@ class Twin:
     def advance(self, t: float) -> None:
         """Step the physics until its clock reaches ``t`` (to within half a step); the
         step listeners are called every LISTENER_PERIOD seconds of twin time."""
-        mujoco, m, d = self._mj, self.model, self.data
+        d = self.data
         steps = int(math.floor((t - d.time) / self.timestep + 0.5))
         if steps <= 0:
             return
+        mj_step, m = self._mj.mj_step, self.model
         listeners = self.step_listeners
         if not listeners:
-            mujoco.mj_step(m, d, nstep=steps)
+            mj_step(m, d, steps)
             self.steps += steps
             return
         chunk = self._listener_steps
         while steps > 0:
             # Step to the next multiple of the listener period, so listeners see the same
             # instants however the caller slices time.
-            n = min(steps, chunk - self.steps % chunk)
-            mujoco.mj_step(m, d, nstep=n)
-            self.steps += n
-            steps -= n
-            if self.steps % chunk == 0:
-                for listener in listeners:
-                    listener(self)
+            to_listeners = chunk - self.steps % chunk
+            if steps < to_listeners:
+                mj_step(m, d, steps)
+                self.steps += steps
+                return
+            mj_step(m, d, to_listeners)
+            self.steps += to_listeners
+            steps -= to_listeners
+            for listener in listeners:
+                listener(self)
 
     # -- ground truth -------------------------------------------------------------------
     def joint_positions(self) -> np.ndarray:
