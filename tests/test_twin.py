@@ -98,6 +98,33 @@ def test_lifting_two_neighbouring_limbs_tips_the_robot_over():
     assert report["min_stability_margin_m"] < 0
 
 
+def test_floor_contacts_equal_a_contact_by_contact_reading():
+    def plain(twin: Twin):
+        feet, by_geom, body_on_floor = {}, {}, False
+        floor = twin.model.geom("floor").id
+        for i in range(twin.data.ncon):
+            contact = twin.data.contact[i]
+            a, b = (int(g) for g in contact.geom)
+            if floor not in (a, b):
+                continue
+            other = b if a == floor else a
+            if other in twin.foot_limbs:
+                point = (float(contact.pos[0]), float(contact.pos[1]))
+                feet.setdefault(twin.foot_limbs[other], []).append(point)
+                by_geom[other] = point
+            body_on_floor = body_on_floor or other == twin.model.geom("body").id
+        return feet, body_on_floor, by_geom
+
+    twin = Twin(scene="paper_task")
+    standing = twin.floor_contacts_by_geom()
+    assert standing == plain(twin) and len(standing[0]) == 4 and not standing[1]
+    for limb in ("front", "left"):  # tip it over: the body lands on the floor
+        twin.set_targets({f"{limb}_upper_arm": 0.78, f"{limb}_forearm": -0.3})
+    twin.advance(3.0)
+    tipped = twin.floor_contacts_by_geom()
+    assert tipped == plain(twin) and tipped[1]
+
+
 def test_stability_margin_inside_outside_and_degenerate():
     square = [(1, 1), (-1, 1), (-1, -1), (1, -1), (0, 0)]
     assert len(convex_hull(square)) == 4
