@@ -13,6 +13,7 @@ from firmware_bridge.joints import stance_pose
 from firmware_bridge.stm32_sim import PtySimulator, Stm32Sim
 from helpers import console_script, process
 from morphoarms_ros.cli import build_parser, main
+from morphoarms_ros.gait import GaitConfig
 
 
 def refused(capsys, argv, code=2) -> str:
@@ -123,7 +124,8 @@ def test_every_number_has_a_range(capsys, argv, option):
 
 def test_rate_within_the_range_is_honoured(capsys):
     assert main(["gait", "step_forward", "--json", "--rate", "500"]) == 0
-    assert len(capsys.readouterr().out.splitlines()) == 2001  # 4 s at 500 Hz
+    step = GaitConfig.from_files()["duration.step"]
+    assert len(capsys.readouterr().out.splitlines()) == round(step * 500) + 1  # every 2 ms
 
 
 # -- frames -------------------------------------------------------------------------
