@@ -112,12 +112,26 @@ def walk(words, timestep, foot_friction=FOOT_FRICTION, **gait) -> dict:
             for _, x, y, _yaw, *_ in samples[::10]]
     final = report["final_body_pose"]
     dx, dy = final["x"] - x0, final["y"] - y0
+    margins = [row[4] for row in samples if not math.isinf(row[4])]
     return {"forward_m": c * dx + s * dy, "lateral_m": -s * dx + c * dy,
             "heading_drift_deg": math.degrees(math.atan2(math.sin(final["yaw"] - yaw0),
                                                          math.cos(final["yaw"] - yaw0))),
             "slip_m": sum(report["slip_m"].values()),
             "min_margin_m": report["min_stability_margin_m"], "tipped": report["tipped_over"],
+            "outside_share": sum(m < 0 for m in margins) / max(1, len(margins)),
+            "step_s": report["primitives"][0]["t_end"] - report["primitives"][0]["t_start"],
             "path": path}
+
+
+#: (balance.sway m, balance.sway_time_factor): the default (0.04, 4) and around it.
+SWAYS = ((0.0, 4.0), (0.04, 2.0), (0.04, 4.0), (0.06, 3.0), (0.06, 4.0), (0.08, 4.0))
+
+
+def sway_study(timestep: float, steps: int = 5) -> dict:
+    """The balanced gait's sway, `steps` steps forward at the default friction."""
+    return {(sway, factor): walk(["step_forward"] * steps, timestep,
+                                 **{"balance.sway": sway, "balance.sway_time_factor": factor})
+            for sway, factor in SWAYS}
 
 
 def friction_study(timestep: float, steps: int = 5) -> dict:
@@ -257,6 +271,7 @@ def main() -> int:
         raise SystemExit(f"error: {args.json} exists")
     tables = {gait: primitive_study(args.timestep, changes) for gait, changes in GAITS.items()}
     friction = friction_study(args.timestep)
+    sways = sway_study(args.timestep)
     xi = xi_study(args.timestep)
     for gait, rows in tables.items():
         print(f"## {gait} gait")
@@ -266,6 +281,13 @@ def main() -> int:
     for (gait, mu), r in friction.items():
         print(f"| {gait} | {mu:g} | {r['forward_m']:.3f} | {r['lateral_m']:.3f} | "
               f"{r['heading_drift_deg']:.1f} | {r['slip_m']:.2f} | {r['min_margin_m'] * 100:.1f} |")
+    print()
+    print("| sway (m) | sway time factor | step (s) | forward (m) | lateral (m) | heading drift (deg) "
+          "| time with the centre of mass outside the support |")
+    print("|---|---|---|---|---|---|---|")
+    for (sway, factor), r in sways.items():
+        print(f"| {sway:g} | {factor:g} | {r['step_s']:.1f} | {r['forward_m']:.3f} | {r['lateral_m']:.3f} | "
+              f"{r['heading_drift_deg']:.1f} | {r['outside_share'] * 100:.0f} % |")
     print()
     print("| xi formula | feet friction | forward (m) | lateral (m) | heading drift (deg) | slip (m) "
           "| min margin (cm) |")
@@ -283,6 +305,7 @@ def main() -> int:
         strip = lambda r: {k: v for k, v in r.items() if "path" not in k}  # noqa: E731
         Path(args.json).write_text(json.dumps({
             "primitives": tables, "friction": {f"{g} {mu}": strip(r) for (g, mu), r in friction.items()},
+            "sway": {f"{sway} {factor}": strip(r) for (sway, factor), r in sways.items()},
             "xi": {f: {**strip(r), "runs": {str(mu): strip(run) for mu, run in r["runs"].items()}}
                    for f, r in xi.items()}}, indent=1))
     primitive_figure(tables, args.force)

@@ -19,6 +19,7 @@ import rclpy
 from sensor_msgs.msg import JointState
 
 from morphoarms_ros import topics
+from morphoarms_ros.gait import GaitConfig
 from morphoarms_ros.hand_scripts import gesture_trajectory, save_trajectory
 from morphoarms_ros.station.robot_model import forward_positions
 
@@ -27,6 +28,8 @@ from up_helpers import Output, free_ports_config, station_browser
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 ARTIFACTS = REPO / "out" / "test-artifacts"
+#: How long the step runs (the default gait's), so that switch_mode comes after it.
+STEP_S = GaitConfig.from_files()["duration.step"]
 TIMEOUT = 120.0  # per condition: a loaded 2-core machine starts six processes slowly
 TIME_SCALE = 0.5
 
@@ -118,7 +121,8 @@ def test_the_page_follows_a_scripted_operator(robot_up, ros_context):
         # The operator: calibrate (1 s at rest), a step, a rotation while it runs (busy), then
         # switch_mode once the step is over; then rest (the recalibration needs fresh samples).
         frames = gesture_trajectory([(2.0, "right", "step_forward"), (2.9, "left", "rotate_left"),
-                                     (5.0, "left", "switch_mode")], duration=4 * TIMEOUT)
+                                     (2.0 + STEP_S + 2.0, "left", "switch_mode")],
+                                    duration=4 * TIMEOUT)
         trajectory = tmp / "operator.csv"
         save_trajectory(trajectory, frames)
         operator = subprocess.Popen([str(VENV_BIN / "morphoarms"), "mocap-sim", "--port", str(relay),
