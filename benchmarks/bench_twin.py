@@ -35,7 +35,7 @@ sys.path.insert(0, str(REPO / "benchmarks"))
 
 from bench_replay import PAPER_SESSION_S, write_session  # noqa: E402
 
-DEFAULT_TIMESTEP = 0.002
+from morphoarms_ros.description.mjcf import DEFAULT_TIMESTEP  # noqa: E402
 
 
 def replay_process(bag: Path, out: Path) -> tuple[float, float, dict]:

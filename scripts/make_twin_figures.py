@@ -26,7 +26,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 from morphoarms_ros.body_sim import simulate  # noqa: E402
-from morphoarms_ros.description.mjcf import FOOT_FRICTION  # noqa: E402
+from morphoarms_ros.description.mjcf import DEFAULT_TIMESTEP, FOOT_FRICTION  # noqa: E402
 from morphoarms_ros.gait import PAPER_GAIT, GaitConfig, GaitEngine, start_pose  # noqa: E402
 from morphoarms_ros.twin.physics import Twin  # noqa: E402
 from morphoarms_ros.twin.wired import WiredTwin, arm_to  # noqa: E402
@@ -264,7 +264,7 @@ def print_primitives(rows: list[dict]) -> None:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--force", action="store_true", help="redraw figures that exist")
-    parser.add_argument("--timestep", type=float, default=0.002)
+    parser.add_argument("--timestep", type=float, default=DEFAULT_TIMESTEP)
     parser.add_argument("--json", help="also write the numbers to this file (must not exist)")
     args = parser.parse_args()
     if args.json and Path(args.json).exists():

@@ -16,6 +16,10 @@ from dataclasses import dataclass
 from firmware_bridge.joints import LIMBS
 from morphoarms_ros.description.model import Link, RobotModel, Shape
 
+#: The physics time step (s): the largest at which a step's displacement, a turn and the
+#: torques change by less than 2 % when it is halved (docs/twin.md, "Speed and time step";
+#: at 2 ms a step's displacement moved by 5 to 10 %).
+DEFAULT_TIMESTEP = 0.001
 #: Joint error at which a servo's proportional torque reaches its stall torque (rad).
 SATURATION_ERROR_RAD = 0.05
 #: Reflected rotor inertia (kg m^2) of the MX geared motors and of the AX-12A.
@@ -137,15 +141,16 @@ def _box(world: ET.Element, scene: Scene) -> None:
                       rgba="0.6 0.4 0.2 1")
 
 
-def to_mjcf(model: RobotModel, scene: Scene | None = None, timestep: float = 0.002,
+def to_mjcf(model: RobotModel, scene: Scene | None = None, timestep: float = DEFAULT_TIMESTEP,
             foot_friction: float = FOOT_FRICTION) -> str:
     """The MJCF document: floor, the robot on a free joint (standing at the origin, or at
     the scene's start pose), 16 position actuators named after the joints, and with a
     scene the ball (free body) and the open box."""
     root = ET.Element("mujoco", model="morphoarms" + (f"_{scene.name}" if scene else ""))
     ET.SubElement(root, "compiler", angle="radian", autolimits="true")
+    # A sparse Jacobian gives the same motion as a dense one, a few per cent faster here.
     ET.SubElement(root, "option", timestep=f"{timestep:g}", integrator="implicitfast",
-                  cone="elliptic", impratio="10")
+                  cone="elliptic", impratio="10", jacobian="sparse")
     default = ET.SubElement(root, "default")
     ET.SubElement(default, "geom", friction=f"{foot_friction:g} 0.02 0.002", condim="3",
                   rgba="0.25 0.25 0.3 1")

@@ -16,7 +16,8 @@ from typing import Callable, Mapping
 import numpy as np
 
 from firmware_bridge.joints import JOINT_NAMES, LIMBS, split_joint_name, stance_pose
-from morphoarms_ros.description.mjcf import FOOT_FRICTION, SCENES, Scene, to_mjcf
+from morphoarms_ros.description.mjcf import (DEFAULT_TIMESTEP, FOOT_FRICTION, SCENES, Scene,
+                                            to_mjcf)
 from morphoarms_ros.description.model import DescriptionError, RobotModel, model_from_config, servo_of
 
 #: Period at which step listeners (the observer) see the twin (s of twin time).
@@ -70,7 +71,7 @@ class Twin:
     ``state()`` reads the ground truth."""
 
     def __init__(self, robot: RobotModel | None = None, scene: Scene | str | None = "paper_task",
-                 timestep: float = 0.002, settle: float = SETTLE_S,
+                 timestep: float = DEFAULT_TIMESTEP, settle: float = SETTLE_S,
                  foot_friction: float = FOOT_FRICTION):
         mujoco = require_mujoco()
         self._mj = mujoco

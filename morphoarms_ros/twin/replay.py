@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from morphoarms_ros.twin.observer import PhysicsObserver
-from morphoarms_ros.twin.physics import Twin
+from morphoarms_ros.twin.physics import DEFAULT_TIMESTEP, Twin
 from morphoarms_ros.twin.wired import attach_twin
 
 #: Exit status of ``replay --physics`` when the robot tipped over.
@@ -21,7 +21,7 @@ TIPPED_OVER_EXIT = 3
 class PhysicsRun:
     """The twin (fresh, standing at the scene's start) for one replay."""
 
-    def __init__(self, scene: str | None = "paper_task", timestep: float = 0.002):
+    def __init__(self, scene: str | None = "paper_task", timestep: float = DEFAULT_TIMESTEP):
         self.twin = Twin(scene=scene, timestep=timestep)
         self.observer = PhysicsObserver(self.twin)
         self.pipeline = None
@@ -76,7 +76,7 @@ class PhysicsReplay:
 
 
 def replay_physics(bag_path: str | Path, settings=None, scene: str | None = "paper_task",
-                   timestep: float = 0.002, **kwargs) -> PhysicsReplay:
+                   timestep: float = DEFAULT_TIMESTEP, **kwargs) -> PhysicsReplay:
     """Replay ``bag_path`` in core mode on the twin; BagError / ReplayError / TwinError
     with a message for what cannot be replayed."""
     from morphoarms_ros.session.core_replay import replay_core

@@ -8,7 +8,7 @@ from typing import Any, Mapping
 from firmware_bridge.link import BridgeConfig
 from firmware_bridge.params import ParamSpec, defaults
 from firmware_bridge.stm32_sim import PtySimulator, SimConfig, SimFaults, Stm32Sim
-from morphoarms_ros.description.mjcf import SCENES
+from morphoarms_ros.description.mjcf import DEFAULT_TIMESTEP, SCENES
 from morphoarms_ros.twin.physics import Twin, TwinError
 from morphoarms_ros.twin.servos import ServoUnits, TwinServos
 
@@ -20,7 +20,7 @@ TWIN_PARAMETERS: tuple[ParamSpec, ...] = (
               read_only=True),
     ParamSpec("scene", "paper_task", "Task scene around the robot ('none': a bare floor)",
               choices=tuple(sorted(SCENES)) + ("none",), read_only=True),
-    ParamSpec("timestep", 0.002, "Physics time step (s)", (1e-4, 0.005), read_only=True),
+    ParamSpec("timestep", DEFAULT_TIMESTEP, "Physics time step (s)", (1e-4, 0.005), read_only=True),
     ParamSpec("publish_rate", 30.0, "Rate of /twin/body_pose, /twin/ball_pose, /twin/joint_torques (Hz)",
               (0.1, 500.0), read_only=True),
     ParamSpec("frame_id", "world", "Frame of the twin's poses (x east, y north, z up)", read_only=True),

@@ -14,7 +14,7 @@ import numpy as np
 
 from firmware_bridge.stm32_sim import Stm32Sim
 from morphoarms_ros.twin.observer import PhysicsObserver
-from morphoarms_ros.twin.physics import Twin
+from morphoarms_ros.twin.physics import DEFAULT_TIMESTEP, Twin
 from morphoarms_ros.twin.servos import ServoUnits, TwinServos
 
 
@@ -60,7 +60,7 @@ class WiredTwin:
     is through its Execute action: no gestures)."""
 
     def __init__(self, settings=None, twin: Twin | None = None, scene: str | None = "paper_task",
-                 timestep: float = 0.002, gait_changes: dict | None = None):
+                 timestep: float = DEFAULT_TIMESTEP, gait_changes: dict | None = None):
         from morphoarms_ros.session.core_replay import CorePipeline, ReplaySettings
 
         self.pipeline = CorePipeline(settings or ReplaySettings(), trace=False)
