@@ -3,20 +3,23 @@
 
 The robot starts 2 m east and 1 m north of the tennis ball, facing it; the box is 0.2 m
 north of the ball. The operator watches the twin (as a person watches the robot) and
-gestures one command at a time: turn west, walk to a stand 0.5 m east of the ball,
+gestures one command at a time: turn west, walk until the ball is at arm's length ahead
+(near it, planning whole steps a few moves ahead with the feet clear of ball and box),
 switch to manipulation, open, reach over the ball, lower, close, lift, carry over the
-box, open, switch back and walk to the start. Every gesture goes through the real
-pipeline (hand poses -> gesture recogniser -> gait -> bridge -> simulated STM32 -> twin),
-so replaying the written bag with ``--physics`` reproduces the run exactly.
+box, open, switch back and walk back to the start. Every gesture goes through the real pipeline (hand poses -> gesture recogniser ->
+gait -> bridge -> simulated STM32 -> twin), so replaying the written bag with
+``--physics`` reproduces the run exactly; the script checks that it does and exits 1
+unless the replay ends with the ball in the box and the robot upright.
 
 Hands at 30 Hz, the paper's durations (time_scale 1). Written to --out (default
 data/paper_task_session): bag/ (the hand poses) and outcome.json (what the twin did).
 
-    .venv/bin/python scripts/make_paper_task_session.py [--out DIR] [--force]
+    .venv/bin/python scripts/make_paper_task_session.py [--out DIR] [--force] [--frame PNG]
 """
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import math
 import os
@@ -36,22 +39,36 @@ from morphoarms_ros.hand_scripts import Motion, ScriptedGesture, gesture_traject
 from morphoarms_ros.session.core_replay import CorePipeline, HandSample, ReplaySettings  # noqa: E402
 from morphoarms_ros.session.scripted import DEFAULT_START_NS, write_hand_bag  # noqa: E402
 from morphoarms_ros.twin.replay import PhysicsRun, replay_physics  # noqa: E402
-from morphoarms_ros.twin.wired import arm_to  # noqa: E402
+from morphoarms_ros.twin.wired import carry_over_box, grasp_ball  # noqa: E402
 
 RATE_HZ = 30.0
 MOTION = Motion()
-#: Where the operator parks the robot for the grasp: the ball 0.5 m ahead, heading west.
-BALL_AHEAD, BALL_LEFT = 0.47, 0.0
 WEST = math.pi
-NORTH = math.pi / 2
-#: The heading of the approach and the grasp (north-west, see run_task).
-APPROACH = 3 * math.pi / 4
-#: Body-frame displacement (dx, dy m, dyaw rad) per command, first guesses from
-#: docs/twin.md; the operator learns the real ones as the robot moves.
-PRIOR = {"step_forward": (0.017, 0.063, 0.075), "step_backward": (-0.018, 0.063, -0.079),
-         "step_left": (-0.063, 0.017, 0.075), "step_right": (-0.063, -0.018, -0.079),
-         "rotate_left": (-0.05, 0.05, 0.11), "rotate_right": (0.0, 0.0, -0.34)}
+#: Where the ball must be in the body frame for the grasp (m, ahead and to the left):
+#: nearer than 0.46 m the front foot pushes it away as the arm is raised (and a free ball
+#: rolls on), beyond 0.50 m the lowered gripper barely reaches it; a little to the left,
+#: so that the box (0.2 m north, to the right) is within the shoulder's 30 deg, but not so
+#: far that the front foot stands next to the box (docs/twin.md).
+GRASP_AHEAD = (0.465, 0.495)
+GRASP_LEFT = (0.0, 0.045)
+#: What a command moves the body (m, m, rad, in the body frame at its start), first
+#: guesses from docs/twin.md; the operator learns the real ones as the robot moves.
+PRIOR = {"step_forward": (0.25, 0.0, 0.0), "step_backward": (-0.25, 0.0, 0.0),
+         "step_left": (0.0, 0.24, 0.0), "step_right": (0.0, -0.24, 0.0),
+         "rotate_left": (0.0, 0.0, 0.297), "rotate_right": (0.0, 0.0, -0.297)}
 STEPS = ("step_forward", "step_backward", "step_left", "step_right")
+#: Moves the walk is planned from: a step, or a step taken turned 17 deg either way.
+MACROS = [(w,) for w in STEPS] + [(turn, w, back) for turn, back in
+                                  (("rotate_right", "rotate_left"), ("rotate_left", "rotate_right"))
+                                  for w in STEPS]
+#: A standing foot's distance from the body centre (body radius 0.15 + shoulder link
+#: 0.095 + upper arm 0.155 cos 30 deg), and how far it must stay from the ball and box (m).
+FOOT_REACH = 0.38
+FOOT_CLEARANCE = 0.04
+#: Turn back towards west when the steps' small turns add up to more than this.
+HEADING_TOLERANCE = math.radians(12)
+#: Walking back: done within this distance of the start (steps are 5-26 cm long).
+HOME_TOLERANCE = 0.15
 
 
 def wrap(angle: float) -> float:
@@ -70,8 +87,8 @@ class Operator:
         self.bindings = Bindings.load()
         self.gestures: list[ScriptedGesture] = []
         self.fed_until = -1.0  # frames with t <= this are in the pipeline
-        self.t = 0.0
         self.model = {word: np.array(v) for word, v in PRIOR.items()}
+        self.t = 0.0
         self.log: list[str] = []
         self.frame_path: Path | None = None
         self.frame: str | None = None
@@ -127,12 +144,28 @@ class Operator:
         body = self.twin.body()
         return np.array([body.x, body.y, body.yaw])
 
+    def in_body_frame(self, point) -> tuple[float, float]:
+        """``point`` (world x, y) as (ahead, left) of the body."""
+        x, y, yaw = self.pose()
+        dx, dy = point[0] - x, point[1] - y
+        return math.cos(yaw) * dx + math.sin(yaw) * dy, -math.sin(yaw) * dx + math.cos(yaw) * dy
+
+    def face_west(self) -> None:
+        """Turn (17 deg a rotation on the twin) until the heading is within tolerance."""
+        for _ in range(4):
+            error = wrap(WEST - self.pose()[2])
+            if abs(error) <= HEADING_TOLERANCE:
+                return
+            self.move("rotate_left" if error > 0 else "rotate_right")
+
+    # -- walking: a plan of whole steps, re-made after each one ------------------------------
     def predict(self, word: str, pose: np.ndarray) -> np.ndarray:
         dx, dy, dyaw = self.model[word]
         c, s = math.cos(pose[2]), math.sin(pose[2])
         return np.array([pose[0] + c * dx - s * dy, pose[1] + s * dx + c * dy, wrap(pose[2] + dyaw)])
 
     def move(self, word: str) -> None:
+        """``word``, then learn its body-frame displacement from what the twin did."""
         before = self.pose()
         if not self.say(word):
             return
@@ -140,129 +173,151 @@ class Operator:
         c, s = math.cos(before[2]), math.sin(before[2])
         d = after[:2] - before[:2]
         seen = np.array([c * d[0] + s * d[1], -s * d[0] + c * d[1], wrap(after[2] - before[2])])
-        self.model[word] = 0.6 * self.model[word] + 0.4 * seen
+        self.model[word] = 0.5 * self.model[word] + 0.5 * seen
 
-    def face(self, heading: float, tolerance: float = math.radians(8), tries: int = 12) -> None:
-        """Turn to ``heading`` by rotate_right only: on the twin rotate_left turns the
-        body a few degrees and pushes it aside (docs/twin.md), rotate_right turns it
-        about 19 deg in place."""
-        for _ in range(tries):
-            error = wrap(heading - self.pose()[2])
-            if abs(error) < tolerance:
-                return
-            after = wrap(heading - self.predict("rotate_right", self.pose())[2])
-            if abs(error) < math.radians(10) and abs(after) >= abs(error):
-                return
-            self.move("rotate_right")
+    def clear(self, start: np.ndarray, end: np.ndarray) -> bool:
+        """Whether every foot, moving from its stance place at ``start`` to the one at
+        ``end`` (sampled along the way), keeps FOOT_CLEARANCE from the ball and the box."""
+        scene = self.twin.scene
+        ball = np.array(self.twin.ball()[:2])
+        box, half = np.asarray(scene.box_xy), scene.box_inner / 2 + scene.box_wall
+        for k in range(6):
+            pose = start + (end - start) * k / 5
+            pose[2] = start[2] + wrap(end[2] - start[2]) * k / 5
+            for angle in (0.0, math.pi / 2, math.pi, -math.pi / 2):
+                foot = pose[:2] + FOOT_REACH * np.array([math.cos(pose[2] + angle), math.sin(pose[2] + angle)])
+                if np.linalg.norm(foot - ball) < scene.ball_radius + FOOT_CLEARANCE:
+                    return False
+                if np.linalg.norm(np.maximum(np.abs(foot - box) - half, 0.0)) < FOOT_CLEARANCE:
+                    return False
+        return True
 
-    def walk_to(self, goal, tolerance: float, heading: float | None = None,
-                max_steps: int = 120) -> None:
-        """Towards ``goal`` by the steps that move the body on the twin: forward and
-        backward steps both move it to its left, left and right steps both move it back
-        (docs/twin.md), each pair alternated so that their turns cancel. With
-        ``heading`` the robot keeps that heading (turning back when it drifts 25 deg
-        off); near the goal, the single step whose learned displacement gets nearest."""
-        where = goal if callable(goal) else (lambda _: np.asarray(goal, dtype=float))
-        toggles = {"left": True, "back": True}
-        for _ in range(max_steps):
-            x, y, yaw = self.pose()
-            goal = where(yaw)
-            distance = math.hypot(goal[0] - x, goal[1] - y)
-            if distance < tolerance:
-                return
-            if distance < 0.3:
-                # Each step also turns the body a few degrees: plan two steps ahead (a
-                # pair cancels its turns) with the heading weighed in, take the first.
-                keep = yaw if heading is None else heading
+    def plan(self, pose: np.ndarray, macros) -> tuple[list[np.ndarray], bool]:
+        """The poses a sequence of macros leads through, and whether every move is clear."""
+        poses = [pose]
+        for macro in macros:
+            for word in macro:
+                nxt = self.predict(word, poses[-1])
+                if not self.clear(poses[-1], nxt):
+                    return poses, False
+                poses.append(nxt)
+        return poses, True
 
-                def cost(pose: np.ndarray) -> float:
-                    return float(np.hypot(*(pose[:2] - goal))) + 0.1 * abs(wrap(pose[2] - keep))
+    def window_error(self, pose: np.ndarray, ball) -> float:
+        c, s = math.cos(pose[2]), math.sin(pose[2])
+        dx, dy = ball[0] - pose[0], ball[1] - pose[1]
+        a, l = c * dx + s * dy, -s * dx + c * dy
+        ea = max(GRASP_AHEAD[0] - a, 0.0, a - GRASP_AHEAD[1])
+        el = max(GRASP_LEFT[0] - l, 0.0, l - GRASP_LEFT[1])
+        return math.hypot(ea, el) + 0.3 * max(abs(wrap(WEST - pose[2])) - HEADING_TOLERANCE, 0.0)
 
-                plans = [(a,) for a in STEPS] + [(a, b) for a in STEPS for b in STEPS]
-
-                def after(plan) -> np.ndarray:
-                    pose = self.pose()
-                    for w in plan:
-                        pose = self.predict(w, pose)
-                    return pose
-
-                best = min(plans, key=lambda plan: cost(after(plan)))
-                if cost(after(best)) >= cost(self.pose()) - 0.005:
-                    return
-                self.move(best[0])
+    def walk_to_ball(self, ball, max_moves: int = 60) -> bool:
+        """Step until the ball lies in the grasp window, facing west. Steps are whole
+        (about 25 cm on the twin), so near the ball the operator plans up to three
+        moves ahead, plain steps and steps taken 17 deg turned (rotate, step, rotate
+        back: 7 cm along the other axis), and takes the first move of the shortest plan
+        that ends in the window with every foot clear of the ball and the box."""
+        self.face_west()
+        for _ in range(max_moves):
+            pose = self.pose()
+            if self.window_error(pose, ball) == 0.0:
+                return True
+            if abs(wrap(WEST - pose[2])) > HEADING_TOLERANCE:
+                self.face_west()
                 continue
-            if heading is not None and abs(wrap(heading - yaw)) > math.radians(25) and distance >= 0.3:
-                self.face(heading, tolerance=math.radians(12), tries=6)
-                continue
-            c, s = math.cos(yaw), math.sin(yaw)
-            ahead = c * (goal[0] - x) + s * (goal[1] - y)
-            left = -s * (goal[0] - x) + c * (goal[1] - y)
-            side = "left" if left > -ahead else "back"
-            pair = ("step_forward", "step_backward") if side == "left" else ("step_left", "step_right")
-            self.move(pair[0] if toggles[side] else pair[1])
-            toggles[side] = not toggles[side]
+            best = None
+            if math.dist(pose[:2], ball) < 1.2:
+                for depth in (1, 2, 3):
+                    for plan in itertools.product(MACROS, repeat=depth):
+                        poses, clear = self.plan(pose, plan)
+                        if clear and self.window_error(poses[-1], ball) == 0.0:
+                            cost = sum(len(m) for m in plan)
+                            if best is None or cost < best[0]:
+                                best = (cost, plan[0])
+                    if best is not None:
+                        break
+            if best is None:  # far, or no plan: the clear plain step that gets nearest
+                options = [(self.window_error(self.plan(pose, [m])[0][-1], ball), m)
+                           for m in MACROS[:4] if self.plan(pose, [m])[1]]
+                if not options:
+                    return False
+                best = (0, min(options)[1])
+            for word in best[1]:
+                self.move(word)
+        return False
+
+    def grasp_and_place(self, box) -> bool:
+        """Switch mode, grasp the ball, carry it over the box, open, switch back; True if
+        the ball was lifted."""
+        self.say("switch_mode")
+        self.say("gripper_open")
+        lifted = grasp_ball(self.twin, self.say, box)
+        if lifted is None:
+            self.log.append(f"{self.t:7.2f} the ball is out of reach")
+            self.say("switch_mode")
+            return False
+        self._render_frame()
+        if lifted and not carry_over_box(self.twin, self.say):
+            self.log.append(f"{self.t:7.2f} the ball is not over the box: put down, not dropped")
+        self.say("gripper_open")
+        self.wait(2.0)
+        # Closed again before the limb goes back to stance: it stands on its fingertips
+        # (open, the floor pushes them apart to 1.6 rad and the robot walks on them).
+        self.say("gripper_close")
+        self.say("switch_mode")
+        return lifted
+
+    def _render_frame(self) -> None:
+        if self.frame_path is None or self.frame is not None:
+            return
+        from morphoarms_ros.twin.render import RenderError, render_frame
+
+        try:
+            self.frame = str(render_frame(self.twin, self.frame_path))
+        except RenderError as exc:
+            self.log.append(f"{self.t:7.2f} no frame: {exc}")
+
+    def walk_home(self, home) -> None:
+        """East first, away from the box, then north and east to the start."""
+        for _ in range(40):
+            if math.hypot(*(np.asarray(home) - self.pose()[:2])) < HOME_TOLERANCE:
+                return
+            if abs(wrap(WEST - self.pose()[2])) > HEADING_TOLERANCE:
+                self.face_west()
+            a, l = self.in_body_frame(home)
+            if abs(a) >= abs(l) or self.in_body_frame(self.twin.scene.box_xy)[0] < 0.65:
+                self.say("step_backward" if a < 0 else "step_forward")
+            else:
+                self.say("step_left" if l > 0 else "step_right")
+
 
 def run_task(op: Operator) -> dict:
     scene = op.twin.scene
-    ball0 = np.array(op.twin.ball())
     box = np.array(scene.box_xy)
-    # The stand: the ball 0.47 m ahead, for the heading the robot has.
-
-    def stand_for(heading: float) -> np.ndarray:
-        c, s = math.cos(heading), math.sin(heading)
-        return ball0[:2] - np.array([c * BALL_AHEAD - s * BALL_LEFT, s * BALL_AHEAD + c * BALL_LEFT])
-
-    op.wait(1.0)
-    # The paper turns west; on the twin the steps move the body only to its left and
-    # back (docs/twin.md), and facing west the robot could reach the stand only from the
-    # north-west, through the box. Facing north-west instead, its left steps lead from
-    # the start straight (south-west) to a stand south-east of the ball, the box ahead
-    # and to the right, away from both; it turns there by rotate_right only.
-    op.face(APPROACH, tolerance=math.radians(12), tries=10)
-    short = np.array([math.cos(APPROACH - math.pi / 2), math.sin(APPROACH - math.pi / 2)])
-    op.walk_to(stand_for(APPROACH) + 0.08 * short, tolerance=0.06, heading=APPROACH)
-    # Near the ball the stand follows the heading the robot has (each step turns it a
-    # few degrees), so the ball stays where the arm reaches it.
-    op.walk_to(stand_for, tolerance=0.025, heading=APPROACH, max_steps=12)
-    walked_at = op.t
+    op.wait(2.0)  # the bridge's start-up writes
     trials = 0
+    walked_at = None
     while trials < 3 and not op.twin.ball_in_box():
         trials += 1
-        op.log.append(f"{op.t:7.2f} trial {trials}: ball at {np.round(op.twin.ball(), 3).tolist()}")
-        op.say("switch_mode")
-        op.say("gripper_open")
-        def ball(above: float = 0.0):
-            return lambda: np.array(op.twin.ball()) + np.array([0.0, 0.0, above])
-
-        if not (arm_to(op.twin, op.say, ball(0.06)) and arm_to(op.twin, op.say, ball())):
-            op.log.append(f"{op.t:7.2f} the ball is out of reach")
-            op.say("switch_mode")
+        ball = np.array(op.twin.ball())
+        op.log.append(f"{op.t:7.2f} trial {trials}: ball at {np.round(ball, 3).tolist()}")
+        if not op.walk_to_ball(ball[:2]):
+            op.log.append(f"{op.t:7.2f} no stand found for the ball")
             break
-        op.say("gripper_close")
-        lifted = np.array(op.twin.data.site("front_grasp").xpos) + np.array([0.0, 0.0, 0.15])
-        arm_to(op.twin, op.say, lifted)
-        if op.frame_path is not None and op.frame is None:
-            from morphoarms_ros.twin.render import RenderError, render_frame
-
-            try:
-                op.frame = str(render_frame(op.twin, op.frame_path))
-            except RenderError as exc:
-                op.log.append(f"{op.t:7.2f} no frame: {exc}")
-        # Over the box, 5 cm in from its centre towards the robot (the arm's reach).
-        x, y, _ = op.pose()
-        towards = np.array([x, y]) - box
-        inside = box + 0.05 * towards / np.linalg.norm(towards)
-        over_box = np.array([inside[0], inside[1], op.twin.data.site("front_grasp").xpos[2]])
-        arm_to(op.twin, op.say, over_box, tolerance=0.02)
-        op.say("gripper_open")
-        op.wait(2.0)
-        op.say("switch_mode")
+        walked_at = op.t if walked_at is None else walked_at
+        if not op.grasp_and_place(box):
+            op.log.append(f"{op.t:7.2f} the ball was not lifted")
     placed_at = op.t
-    op.walk_to(tuple(scene.robot_xy), tolerance=0.15)  # backwards: the start is behind
+    op.walk_home(scene.robot_xy)
     op.wait(1.0)
     op.pipeline.finish(int(round(op.t * 1e9)))
-    return {"walk_to_goal_s": round(walked_at, 2), "telemanipulation_s": round(placed_at - walked_at, 2),
-            "trials": trials, "duration_s": round(op.t, 2), "ball_in_box": op.twin.ball_in_box()}
+    x, y, yaw = op.pose()
+    return {"walk_to_goal_s": None if walked_at is None else round(walked_at, 2),
+            "telemanipulation_s": None if walked_at is None else round(placed_at - walked_at, 2),
+            "walk_back_s": round(op.t - placed_at, 2), "trials": trials, "duration_s": round(op.t, 2),
+            "ball_in_box": op.twin.ball_in_box(), "ball": [round(v, 3) for v in op.twin.ball()],
+            "final_body_pose": {"x": round(x, 3), "y": round(y, 3), "yaw_deg": round(math.degrees(yaw), 1)},
+            "home_distance_m": round(math.hypot(x - scene.robot_xy[0], y - scene.robot_xy[1]), 3)}
 
 
 def main() -> int:
@@ -298,7 +353,7 @@ def main() -> int:
     (out / "outcome.json").write_text(json.dumps(outcome, indent=1) + "\n")
     print("\n".join(op.log[-8:]))
     print(json.dumps({k: v for k, v in outcome.items() if k != "commands"}, indent=1))
-    return 0 if check.physics["ball_in_box"] else 1
+    return 0 if check.physics["ball_in_box"] and not check.physics["tipped_over"] else 1
 
 
 if __name__ == "__main__":

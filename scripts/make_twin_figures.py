@@ -29,7 +29,7 @@ from morphoarms_ros.body_sim import simulate  # noqa: E402
 from morphoarms_ros.description.mjcf import DEFAULT_TIMESTEP, FOOT_FRICTION  # noqa: E402
 from morphoarms_ros.gait import PAPER_GAIT, GaitConfig, GaitEngine, start_pose  # noqa: E402
 from morphoarms_ros.twin.physics import Twin  # noqa: E402
-from morphoarms_ros.twin.wired import WiredTwin, arm_to  # noqa: E402
+from morphoarms_ros.twin.wired import WiredTwin, grasp_ball  # noqa: E402
 from morphoarms_ros.vocabulary import Mode  # noqa: E402
 
 FIGURES = REPO / "docs" / "figures"
@@ -173,12 +173,9 @@ def grasp_frame(force: bool) -> None:
         raise SystemExit(f"error: {path} exists; pass --force to draw it again")
     wired = WiredTwin(twin=Twin(scene=Scene(robot_xy=(0.48, 0.0))))
     twin = wired.twin
+    wired.run_until(2.0)  # past the bridge's start-up writes
     wired.run_commands(["switch_mode", "gripper_open"])
-    arm_to(twin, wired.say, lambda: np.array(twin.ball()) + np.array([0.0, 0.0, 0.06]))
-    arm_to(twin, wired.say, lambda: np.array(twin.ball()))
-    wired.run_commands(["gripper_close"])
-    arm_to(twin, wired.say, twin.data.site("front_grasp").xpos + np.array([0.0, 0.0, 0.1]))
-    held = twin.ball()[2] > 0.08
+    held = grasp_ball(twin, wired.say, twin.scene.box_xy)
     print(f"grasp: the ball at {np.round(twin.ball(), 3).tolist()} (m), "
           + ("lifted by the fingers" if held else "NOT held: no frame drawn"))
     if not held:

@@ -16,7 +16,7 @@ from morphoarms_ros.description.model import servo_of
 from morphoarms_ros.twin.observer import PhysicsObserver, convex_hull, stability_margin
 from morphoarms_ros.twin.physics import Twin, TwinError
 from morphoarms_ros.twin.servos import ServoUnits
-from morphoarms_ros.twin.wired import WiredTwin, arm_to
+from morphoarms_ros.twin.wired import WiredTwin, grasp_ball
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -317,12 +317,10 @@ def test_the_gripper_grasps_and_lifts_the_ball_by_contact_alone():
     wired = WiredTwin(twin=Twin(scene=Scene(robot_xy=(0.48, 0.0))))
     twin = wired.twin
     assert twin.model.neq == 4  # the four finger couplings: nothing attaches the ball
+    wired.run_until(2.0)  # past the bridge's start-up writes
     wired.run_commands(["switch_mode", "gripper_open"])
-    ball = lambda up=0.0: np.array(twin.ball()) + np.array([0.0, 0.0, up])  # noqa: E731
-    assert arm_to(wired.twin, wired.say, lambda: ball(0.06))
-    arm_to(wired.twin, wired.say, ball)
-    wired.run_commands(["gripper_close"])
-    arm_to(twin, wired.say, twin.data.site("front_grasp").xpos + np.array([0.0, 0.0, 0.1]))
+    # The operator's grasp: reach the ball (aimed clear of the box), close, lift 10 cm.
+    assert grasp_ball(twin, wired.say, twin.scene.box_xy) is not None  # within reach
     assert twin.ball()[2] > 0.1  # held up by the fingers' friction
     grip = twin.joint_positions()[JOINT_NAMES.index("front_gripper")]
     assert grip > 0.2  # the fingers stand open around the ball, squeezing it

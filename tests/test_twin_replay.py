@@ -70,3 +70,25 @@ def test_physics_without_mujoco_says_how_to_install_it():
     assert result.returncode == 2
     assert "needs MuJoCo" in result.stderr and "pip install mujoco" in result.stderr
     assert "Traceback" not in result.stderr
+
+
+PAPER_TASK = REPO / "data" / "paper_task_session"
+
+
+def test_the_paper_task_session_ends_with_the_ball_in_the_box(tmp_path):
+    # scripts/make_paper_task_session.py wrote the bag by gesturing through the real
+    # pipeline while watching the twin; the replay of what it recorded must put the ball
+    # in the box again, with the robot upright throughout.
+    report = tmp_path / "r.json"
+    result = replay(str(PAPER_TASK / "bag"), "--physics", "--json", str(report))
+    assert result.returncode == 0, result.stderr
+    assert "ball_in_box: True" in result.stdout
+    physics = json.loads(report.read_text())["physics"]
+    assert physics["ball_in_box"] is True
+    assert physics["tipped_over"] is False and physics["tipped_at"] is None
+    names = [p["name"] for p in physics["primitives"]]
+    assert names.count("switch_mode") >= 2 and "gripper_close" in names
+    recorded = json.loads((PAPER_TASK / "outcome.json").read_text())
+    assert recorded["replay"]["ball_in_box"] is True
+    final = physics["final_body_pose"]
+    assert final == pytest.approx(recorded["replay"]["final_body_pose"], abs=1e-3)

@@ -6,6 +6,9 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[2]
 DEMO_SESSION = REPO / "data" / "demo_session"
+#: The paper's task on the physics twin (scripts/make_paper_task_session.py): the session
+#: ``demo --physics`` replays, checked against the outcome recorded with it.
+PAPER_TASK_SESSION = REPO / "data" / "paper_task_session"
 OUT = REPO / "out" / "demo"
 
 
@@ -21,9 +24,11 @@ def register(subparsers) -> None:
     from morphoarms_ros.commands.replay import add_replay_arguments
 
     add_replay_arguments(parser)
-    parser.set_defaults(mode="ros", func=run, bag=str(DEMO_SESSION / "bag"),
+    parser.set_defaults(mode="ros", func=run, bag=None,
                         json=str(OUT / "report.json"), picture=str(OUT / "session.png"))
-    parser.add_argument("--session", dest="bag", metavar="BAG", help="another session bag")
+    parser.add_argument("--session", dest="bag", metavar="BAG",
+                        help="another session bag (default: data/demo_session/bag; with "
+                             "--physics data/paper_task_session/bag, the paper's task on the twin)")
     parser.add_argument("--golden", default=str(DEMO_SESSION / "golden.json"),
                         help="golden report the demo is checked against (default: "
                              "data/demo_session/golden.json)")
@@ -42,9 +47,12 @@ def run(args) -> int:
     from morphoarms_ros.session.golden import compare
     from morphoarms_ros.session.report import ReportError, SessionReport
 
+    paper_task = args.bag is None and args.physics
+    if args.bag is None:
+        args.bag = str((PAPER_TASK_SESSION if paper_task else DEMO_SESSION) / "bag")
     if not Path(args.bag).exists():
-        print(f"error: no demo session at {args.bag} "
-              "(scripts/make_demo_session.py writes it)", file=sys.stderr)
+        maker = "make_paper_task_session.py" if paper_task else "make_demo_session.py"
+        print(f"error: no demo session at {args.bag} (scripts/{maker} writes it)", file=sys.stderr)
         return 1
     if args.physics:
         args.mode = "core"  # the twin replaces the cores' kinematic body simulator
@@ -87,6 +95,8 @@ def run(args) -> int:
 
             print(f"error: {tipped_sentence(physics)}", file=sys.stderr)
             return TIPPED_OVER_EXIT
+    if paper_task:
+        return _check_paper_task(physics)
     try:
         golden = SessionReport.read(args.golden)
     except ReportError as exc:
@@ -99,4 +109,23 @@ def run(args) -> int:
               f"commands and primitives match the golden report {args.golden}")
         return 0
     print(f"DIFFERS from the golden report {args.golden}:\n{comparison.diff}")
+    return 1
+
+
+def _check_paper_task(physics: dict) -> int:
+    """The paper-task replay against the outcome its script recorded (the demo golden
+    belongs to the kinematic demo session)."""
+    import json
+
+    outcome_path = PAPER_TASK_SESSION / "outcome.json"
+    try:
+        recorded = json.loads(outcome_path.read_text())["replay"]["ball_in_box"]
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        print(f"note: no recorded outcome to check against ({outcome_path}: {exc})")
+        return 0 if physics["ball_in_box"] else 1
+    verdict = "the ball is in the box" if physics["ball_in_box"] else "the ball is NOT in the box"
+    if physics["ball_in_box"] == recorded:
+        print(f"paper's task: {verdict}, as recorded in {outcome_path}")
+        return 0 if physics["ball_in_box"] else 1
+    print(f"paper's task: {verdict}, but {outcome_path} recorded ball_in_box: {recorded}")
     return 1

@@ -52,6 +52,12 @@ LINK_RADIUS = 0.012
 FINGER_BASE = 0.08
 FINGER_GAP = 0.05
 FINGER_RADIUS = 0.006
+#: Each finger is a pad, not a single rod: two more rods this far above and below the
+#: finger's plane (a 36 mm tall finger). A single 12 mm rod pinches the ball at one point
+#: per finger; any offset of the ball from the fingers' plane then tilts the contact
+#: normals, and the squeeze itself pushes the ball out of the plane (docs/twin.md, "The
+#: grasp"): it slipped out during a 10 cm lift.
+FINGER_PAD_HALF_HEIGHT = 0.012
 #: Where a grasped ball sits, measured back from the tip along the forearm (m).
 GRASP_DEPTH = 0.03
 #: The palm sits this far in front of the finger pivots, where a grasped ball's back is.
@@ -226,6 +232,9 @@ def _limb_links(limb: str, geometry: LimbGeometry, limits: JointLimits) -> list[
             0.0, gripper_joint,
             Inertial(LINK_MASSES_KG["finger"], tuple(v / 2 for v in tip), (1e-6, 1e-5, 1e-5)),
             (Shape("capsule", (0.0, 0.0, 0.0), tip, FINGER_RADIUS, name=f"{limb}_finger_{side}_geom"),
+             *(Shape("capsule", (0.0, 0.0, z), (tip[0], tip[1], z), FINGER_RADIUS,
+                     name=f"{limb}_finger_{side}_pad_{level}")
+               for level, z in (("upper", FINGER_PAD_HALF_HEIGHT), ("lower", -FINGER_PAD_HALF_HEIGHT))),
              Shape("sphere", tip, radius=FINGER_RADIUS, name=f"{limb}_foot_{side}"))))
     return links
 

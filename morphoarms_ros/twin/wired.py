@@ -48,6 +48,64 @@ def arm_to(twin: Twin, say: Callable[[str], bool], target, tolerance: float = 0.
     return False
 
 
+#: The operator's grasp (docs/twin.md, "The grasp"): the grasp point goes this far above
+#: the ball's centre and this far from it away from the box (m). Open, the claw spans 21 cm
+#: across the forearm: aimed at the ball's centre, the fingertip on the box's side lands
+#: on the box's wall, 8 cm from the ball; closing slides the ball back between the fingers.
+GRASP_ABOVE = 0.012
+GRASP_ASIDE = 0.02
+#: Lifted this far (m) once closed.
+GRASP_LIFT = 0.1
+#: Carried to this far beyond the box's centre, seen from the robot (m): near the robot the
+#: forearm reaches its -90 deg limit before the arm gets sideways to the box.
+CARRY_BEYOND = 0.03
+
+
+def grasp_point(twin: Twin) -> np.ndarray:
+    return np.array(twin.data.site("front_grasp").xpos)
+
+
+def grasp_ball(twin: Twin, say: Callable[[str], bool], box_xy=None) -> bool | None:
+    """With the gripper open in manipulation mode: reach the ball, close, lift it
+    GRASP_LIFT. None when the ball is out of reach (nothing closed), else whether the ball
+    came up with the fingers. Down first, then over the ball, then onto it: the arm's
+    reach is a sphere about the upper-arm joint, so moving out at the raised height runs
+    into its edge."""
+    aside = np.zeros(3)
+    if box_xy is not None:
+        away = np.array(twin.ball()[:2]) - np.asarray(box_xy, dtype=float)
+        aside[:2] = GRASP_ASIDE * away / np.linalg.norm(away)
+
+    def ball(above: float):
+        return lambda: np.array(twin.ball()) + aside + np.array([0.0, 0.0, above])
+
+    def lower():
+        return np.array([*grasp_point(twin)[:2], twin.ball()[2] + 0.06])
+
+    if not (arm_to(twin, say, lower) and arm_to(twin, say, ball(0.06))
+            and arm_to(twin, say, ball(GRASP_ABOVE))):
+        return None
+    say("gripper_close")
+    arm_to(twin, say, grasp_point(twin) + np.array([0.0, 0.0, GRASP_LIFT]))
+    return twin.ball()[2] > twin.scene.ball_radius + 0.05
+
+
+def carry_over_box(twin: Twin, say: Callable[[str], bool]) -> bool:
+    """Carry the held ball over the box at its height; True if it is then over the box's
+    opening and clear of the walls (else it is put down where it is, not dropped)."""
+    scene = twin.scene
+    yaw = twin.body().yaw
+    beyond = np.asarray(scene.box_xy) + CARRY_BEYOND * np.array([math.cos(yaw), math.sin(yaw)])
+    arm_to(twin, say, np.array([*beyond, grasp_point(twin)[2]]), tolerance=0.02)
+    x, y, z = twin.ball()
+    inner = scene.box_inner / 2 - scene.ball_radius / 2
+    if (abs(x - scene.box_xy[0]) < inner and abs(y - scene.box_xy[1]) < inner
+            and z - scene.ball_radius > scene.box_height):
+        return True
+    arm_to(twin, say, grasp_point(twin) - np.array([0.0, 0.0, z - scene.ball_radius]))
+    return False
+
+
 def attach_twin(pipeline, twin: Twin) -> TwinServos:
     """Put ``twin`` behind ``pipeline``'s simulated STM32 (before the pipeline starts)."""
     servos = TwinServos(twin, ServoUnits(pipeline.profile, pipeline.bridge_config))
