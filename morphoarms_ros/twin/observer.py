@@ -113,8 +113,9 @@ class PhysicsObserver:
         self._since = np.zeros(len(JOINT_NAMES))
         self._next_sample = 0.0
         #: A foot's slip is the mean of its fingertips'.
-        self._tips_per_foot = {limb: sum(1 for l in twin.foot_limbs.values() if l == limb)
-                               for limb in LIMBS}
+        tips = [limb for geom, limb in twin.foot_limbs.items()
+                if "_foot_" in twin.model.geom(geom).name]  # the fingertip spheres
+        self._tips_per_foot = {limb: max(1, tips.count(limb)) for limb in LIMBS}
         #: Per foot geom in contact: where it touched down, and the farthest it strayed.
         self._anchors: dict[int, tuple[float, float, float]] = {}
         # The servo torques of each listener period are logged raw and reduced in blocks
