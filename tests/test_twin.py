@@ -16,7 +16,7 @@ from morphoarms_ros.description.model import servo_of
 from morphoarms_ros.twin.observer import PhysicsObserver, convex_hull, stability_margin
 from morphoarms_ros.twin.physics import Twin, TwinError
 from morphoarms_ros.twin.servos import ServoUnits
-from morphoarms_ros.twin.wired import WiredTwin, arm_to
+from morphoarms_ros.twin.wired import WiredTwin, grasp_ball
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -98,6 +98,33 @@ def test_lifting_two_neighbouring_limbs_tips_the_robot_over():
     assert report["min_stability_margin_m"] < 0
 
 
+def test_floor_contacts_equal_a_contact_by_contact_reading():
+    def plain(twin: Twin):
+        feet, by_geom, body_on_floor = {}, {}, False
+        floor = twin.model.geom("floor").id
+        for i in range(twin.data.ncon):
+            contact = twin.data.contact[i]
+            a, b = (int(g) for g in contact.geom)
+            if floor not in (a, b):
+                continue
+            other = b if a == floor else a
+            if other in twin.foot_limbs:
+                point = (float(contact.pos[0]), float(contact.pos[1]))
+                feet.setdefault(twin.foot_limbs[other], []).append(point)
+                by_geom[other] = point
+            body_on_floor = body_on_floor or other == twin.model.geom("body").id
+        return feet, body_on_floor, by_geom
+
+    twin = Twin(scene="paper_task")
+    standing = twin.floor_contacts_by_geom()
+    assert standing == plain(twin) and len(standing[0]) == 4 and not standing[1]
+    for limb in ("front", "left"):  # tip it over: the body lands on the floor
+        twin.set_targets({f"{limb}_upper_arm": 0.78, f"{limb}_forearm": -0.3})
+    twin.advance(3.0)
+    tipped = twin.floor_contacts_by_geom()
+    assert tipped == plain(twin) and tipped[1]
+
+
 def test_stability_margin_inside_outside_and_degenerate():
     square = [(1, 1), (-1, 1), (-1, -1), (1, -1), (0, 0)]
     assert len(convex_hull(square)) == 4
@@ -106,6 +133,91 @@ def test_stability_margin_inside_outside_and_degenerate():
     assert stability_margin((3, 0), square) == pytest.approx(-2.0)
     assert stability_margin((0, 1), [(-1, 0), (1, 0)]) == pytest.approx(-1.0)
     assert stability_margin((0, 0), []) == -math.inf
+
+
+def plain_margin(point, support):
+    """The stability margin as first written (helper functions, no unrolling): the
+    reference for the observer's unrolled one, which must give the very same floats."""
+    def cross(o, a, b):
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    def segment_distance(p, a, b):
+        ax, ay = b[0] - a[0], b[1] - a[1]
+        length2 = ax * ax + ay * ay
+        u = 0.0 if length2 == 0 else max(0.0, min(1.0, ((p[0] - a[0]) * ax + (p[1] - a[1]) * ay) / length2))
+        return math.hypot(p[0] - a[0] - u * ax, p[1] - a[1] - u * ay)
+
+    pts = sorted(set(support))
+    hull = pts
+    if len(pts) > 2:
+        lower, upper = [], []
+        for chain, order in ((lower, pts), (upper, list(reversed(pts)))):
+            for q in order:
+                while len(chain) >= 2 and cross(chain[-2], chain[-1], q) <= 1e-12:
+                    chain.pop()
+                chain.append(q)
+        hull = lower[:-1] + upper[:-1]
+    if not hull:
+        return -math.inf
+    if len(hull) < 3:
+        return -segment_distance(point, hull[0], hull[-1])
+    inside, nearest = True, math.inf
+    for i, a in enumerate(hull):
+        b = hull[(i + 1) % len(hull)]
+        if (b[0] - a[0]) * (point[1] - a[1]) - (b[1] - a[1]) * (point[0] - a[0]) < 0:
+            inside = False
+        nearest = min(nearest, segment_distance(point, a, b))
+    return nearest if inside else -nearest
+
+
+def test_the_unrolled_stability_margin_equals_the_plain_one_exactly():
+    rng = np.random.default_rng(7)
+    cases = 0
+    for _ in range(400):
+        count = int(rng.integers(0, 9))  # the twin's feet give at most 8 floor contacts
+        support = [tuple(p) for p in rng.normal(0.0, 0.2, (count, 2)).tolist()]
+        if rng.random() < 0.3:  # on a grid: duplicates and collinear points
+            support = [(round(x, 1), round(y, 1)) for x, y in support]
+        if support and rng.random() < 0.2:
+            support.append(support[0])
+        for point in [tuple(rng.normal(0.0, 0.2, 2).tolist()), (0.0, 0.0)] + support[:1]:
+            assert stability_margin(point, support) == plain_margin(point, support), (point, support)
+            cases += 1
+    assert cases > 1000
+
+
+def test_the_torque_peaks_reduced_in_blocks_equal_a_plain_per_period_record(monkeypatch):
+    import morphoarms_ros.twin.observer as observer_module
+
+    monkeypatch.setattr(observer_module, "TORQUE_BLOCK", 7)  # many block boundaries
+    twin = Twin(scene=None)
+    observer = PhysicsObserver(twin).attach()
+    rows: list[np.ndarray] = []
+    ends: list[int] = []  # len(rows) at each sample after attach's
+
+    def record(twin: Twin) -> None:  # runs after the observer, as a plain reference
+        rows.append(np.abs(twin.joint_torques()) / twin.stall)
+        if len(observer.samples) - 1 > len(ends):
+            ends.append(len(rows))
+
+    twin.step_listeners.append(record)
+    twin.set_targets({f"{l}_shoulder": 0.5 for l in ("front", "left", "back", "right")})
+    for t in (0.013, 0.31, 0.5, 0.77, 1.0):  # slices of time across sample instants
+        twin.advance(t)
+    observer.report()  # takes a last sample
+    ends.append(len(rows))
+    expected = [np.zeros(len(JOINT_NAMES))]  # attach's sample: nothing before it
+    start = 0
+    for end in ends:
+        expected.append(np.max(rows[start:end], axis=0) if end > start else np.zeros(len(JOINT_NAMES)))
+        start = end
+    assert len(observer.sample_peaks) == len(expected) > 40
+    for got, want in zip(observer.sample_peaks, expected):
+        assert np.array_equal(got, want)
+    assert np.array_equal(observer.peak, np.max(expected, axis=0))
+    assert np.array_equal(observer.saturated_steps,
+                          np.sum(np.array(rows) >= observer_module.SATURATED, axis=0))
+    assert observer.saturated_steps.max() > 0  # the shoulders did saturate
 
 
 @pytest.mark.parametrize("profile", ["morphogear", "ticks"])
@@ -130,12 +242,14 @@ def test_the_wire_moves_the_twin_in_both_profiles(profile):
     from morphoarms_ros.session.core_replay import ReplaySettings
 
     wired = WiredTwin(ReplaySettings(profile=profile), scene=None)
+    wired.run_until(2.0)  # past the bridge's start-up writes
     wired.run_commands(["step_forward"])
     report = wired.report()
     (step,) = report["primitives"]
-    assert step["name"] == "step_forward" and step["t_end"] - step["t_start"] == pytest.approx(4.0)
-    # The body moved forward (how far is what docs/twin.md studies) and did not tip.
-    assert step["dx"] > 0.005 and not report["tipped_over"]
+    duration = wired.pipeline.gait_config["duration.step"]
+    assert step["name"] == "step_forward" and step["t_end"] - step["t_start"] == pytest.approx(duration)
+    # The balanced step walks: most of the kinematic 0.23 m forward, little aside, no tip.
+    assert step["dx"] > 0.15 and abs(step["dy"]) < 0.05 and not report["tipped_over"]
     assert wired.servos.present().shape == (16,)
     assert report["final_body_pose"]["z"] > 0.3
 
@@ -203,12 +317,10 @@ def test_the_gripper_grasps_and_lifts_the_ball_by_contact_alone():
     wired = WiredTwin(twin=Twin(scene=Scene(robot_xy=(0.48, 0.0))))
     twin = wired.twin
     assert twin.model.neq == 4  # the four finger couplings: nothing attaches the ball
+    wired.run_until(2.0)  # past the bridge's start-up writes
     wired.run_commands(["switch_mode", "gripper_open"])
-    ball = lambda up=0.0: np.array(twin.ball()) + np.array([0.0, 0.0, up])  # noqa: E731
-    assert arm_to(wired.twin, wired.say, lambda: ball(0.06))
-    arm_to(wired.twin, wired.say, ball)
-    wired.run_commands(["gripper_close"])
-    arm_to(twin, wired.say, twin.data.site("front_grasp").xpos + np.array([0.0, 0.0, 0.1]))
+    # The operator's grasp: reach the ball (aimed clear of the box), close, lift 10 cm.
+    assert grasp_ball(twin, wired.say, twin.scene.box_xy) is not None  # within reach
     assert twin.ball()[2] > 0.1  # held up by the fingers' friction
     grip = twin.joint_positions()[JOINT_NAMES.index("front_gripper")]
     assert grip > 0.2  # the fingers stand open around the ball, squeezing it

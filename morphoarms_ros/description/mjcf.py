@@ -16,13 +16,21 @@ from dataclasses import dataclass
 from firmware_bridge.joints import LIMBS
 from morphoarms_ros.description.model import Link, RobotModel, Shape
 
+#: The physics time step (s): the largest at which a step's displacement, a turn and the
+#: torques change by less than 2 % when it is halved (docs/twin.md, "Speed and time step";
+#: at 2 ms a step's displacement moved by 5 to 10 %).
+DEFAULT_TIMESTEP = 0.001
 #: Joint error at which a servo's proportional torque reaches its stall torque (rad).
 SATURATION_ERROR_RAD = 0.05
 #: Reflected rotor inertia (kg m^2) of the MX geared motors and of the AX-12A.
 ARMATURE = {"MX": 0.01, "AX": 0.002}
-#: Sliding friction of the feet (PLA/carbon on a lab floor) and of the ball's felt.
-FOOT_FRICTION = 0.8
+#: Sliding friction of the feet (hard plastic fingertips on a lab floor; docs/twin.md
+#: "Foot friction": the gait's sweep drags one foot, and the real robot's 210 mm steps
+#: rule out much more than 0.5) and of the ball's felt.
+FOOT_FRICTION = 0.5
 BALL_FRICTION = 1.0
+#: Gripper angle at which the two fingertips touch (model.py: closed is 0 rad).
+FINGERS_MEET_RAD = 0.0
 #: Contact bits: the floor, box, body and feet are in WORLD_GROUP, fingers and palm in
 #: GRIP_GROUP, the ball in both.
 WORLD_GROUP, GRIP_GROUP = 1, 2
@@ -92,8 +100,13 @@ def _body(parent: ET.Element, link: Link, children: dict[str, list[Link]]) -> No
     if joint is not None:
         family = "AX" if (joint.servo is None or joint.servo.name.startswith("AX")) else "MX"
         damping = joint.servo.back_emf_damping if joint.servo else 0.0
+        lower = joint.lower
+        if family == "AX":
+            # Closed fingers meet at the tip and cannot pass each other: a hard stop, which
+            # carries the floor's load on a standing foot (a goal below it only squeezes).
+            lower = max(lower, FINGERS_MEET_RAD)
         ET.SubElement(body, "joint", name=joint.name, type="hinge", axis=_f(joint.axis),
-                      range=f"{joint.lower:.17g} {joint.upper:.17g}", damping=f"{damping:.9g}",
+                      range=f"{lower:.17g} {joint.upper:.17g}", damping=f"{damping:.9g}",
                       armature=f"{ARMATURE[family]:g}")
     for shape in link.shapes:
         _shape(body, shape)
@@ -128,16 +141,18 @@ def _box(world: ET.Element, scene: Scene) -> None:
                       rgba="0.6 0.4 0.2 1")
 
 
-def to_mjcf(model: RobotModel, scene: Scene | None = None, timestep: float = 0.002) -> str:
+def to_mjcf(model: RobotModel, scene: Scene | None = None, timestep: float = DEFAULT_TIMESTEP,
+            foot_friction: float = FOOT_FRICTION) -> str:
     """The MJCF document: floor, the robot on a free joint (standing at the origin, or at
     the scene's start pose), 16 position actuators named after the joints, and with a
     scene the ball (free body) and the open box."""
     root = ET.Element("mujoco", model="morphoarms" + (f"_{scene.name}" if scene else ""))
     ET.SubElement(root, "compiler", angle="radian", autolimits="true")
+    # A sparse Jacobian gives the same motion as a dense one, a few per cent faster here.
     ET.SubElement(root, "option", timestep=f"{timestep:g}", integrator="implicitfast",
-                  cone="elliptic", impratio="10")
+                  cone="elliptic", impratio="10", jacobian="sparse")
     default = ET.SubElement(root, "default")
-    ET.SubElement(default, "geom", friction=f"{FOOT_FRICTION:g} 0.02 0.002", condim="3",
+    ET.SubElement(default, "geom", friction=f"{foot_friction:g} 0.02 0.002", condim="3",
                   rgba="0.25 0.25 0.3 1")
     visual = ET.SubElement(root, "visual")
     ET.SubElement(visual, "global", offwidth="640", offheight="480")
