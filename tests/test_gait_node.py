@@ -67,14 +67,24 @@ class Probe:
             self.clock.publish(Clock(clock=TimeMsg(sec=sec, nanosec=int(round((self.now - sec) * 1e9)))))
             time.sleep(0.002)
 
-    def tick_until(self, predicate, sim_seconds: float, step: float = 0.02) -> bool:
-        """Advance sim time until ``predicate()`` holds (at most ``sim_seconds``)."""
+    def tick_until(self, predicate, sim_seconds: float, step: float = 0.02,
+                   lockstep: bool = False) -> bool:
+        """Advance sim time until ``predicate()`` holds (at most ``sim_seconds``). With
+        ``lockstep``, each step waits while the gait is busy until its /joint_commands
+        of that instant has arrived, so a loaded machine cannot make the node skip ticks."""
         end = self.now + sim_seconds
         while self.now < end:
             if predicate():
                 return True
             self.tick(step, step)
+            if lockstep:
+                wait_for(lambda: self._joints_at(self.now) or not self.last_status().busy,
+                         timeout=2.0)
         return wait_for(predicate, timeout=2.0)
+
+    def _joints_at(self, t: float) -> bool:
+        with self.lock:
+            return bool(self.joints) and self.joints[-1][0] >= t - 1e-6
 
     def command(self, word: str) -> None:
         self.gestures.publish(GestureCommand(hand=GestureCommand.RIGHT, command=word))
@@ -112,7 +122,8 @@ def test_a_step_command_gives_the_full_trajectory_on_sim_time(running):
     probe.command("rotate_left")  # busy: rejected, not queued
     assert wait_for(lambda: probe.last_status().last_command == "rotate_left")
     assert probe.last_status().last_reason == "busy" and not probe.last_status().last_accepted
-    assert probe.tick_until(lambda: not probe.last_status().busy, 4.0 * TIME_SCALE + 1.0)
+    step_s = GaitConfig.from_files()["duration.step"] * TIME_SCALE
+    assert probe.tick_until(lambda: not probe.last_status().busy, step_s + 1.0, lockstep=True)
     final = probe.last_status()
     assert final.commands_accepted == 1 and final.commands_rejected == 1
     assert final.active_primitive == ""
