@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from typing import Callable, Mapping
 
-from firmware_bridge.joints import LIMBS, STANCE, joint_name
+from firmware_bridge.joints import LIMB_KINDS, LIMBS, STANCE, joint_name
 from morphoarms_ros.gait.config import GaitConfig
 from morphoarms_ros.gait.trajectory import Path, PlanError, Trajectory, Vector, timed, to_vector
 from morphoarms_ros.kinematics import (LIMB_DIRECTIONS, IKError, forward_kinematics,
@@ -43,6 +43,11 @@ def toward(limb: str, leading: str) -> float:
 
 def _j(limb: str, kind: str) -> str:
     return joint_name(limb, kind)
+
+
+def _limb_goals(limb: str, angles) -> dict[str, float]:
+    """The three limb joints of ``limb`` (shoulder, upper arm, forearm) by joint name."""
+    return {_j(limb, k): v for k, v in zip(LIMB_KINDS, angles)}
 
 
 class _Builder:
@@ -98,8 +103,7 @@ class _Builder:
             return
         offset = self.sway_offset(limb, shoulder) if self.on_ground(limb) else (0.0, 0.0)
         standing = [l for l in LIMBS if l != limb and self.on_ground(l)]
-        restore = {l: {_j(l, k): self.pose[_j(l, k)] for k in ("shoulder", "upper_arm", "forearm")}
-                   for l in standing}
+        restore = {l: _limb_goals(l, limb_angles(self.pose, l)) for l in standing}
         if offset != (0.0, 0.0):
             self.shift_body(standing + [limb], offset, f"sway from {limb}")
         self.move(self.lifted(limb), f"lift {limb}")
@@ -162,7 +166,7 @@ class _Builder:
                                         near=limb_angles(self.pose, limb))
         except IKError as exc:
             raise PlanError(f"cannot sway the body: {exc}") from None
-        return {_j(limb, k): v for k, v in zip(("shoulder", "upper_arm", "forearm"), angles)}
+        return _limb_goals(limb, angles)
 
     def shift_body(self, limbs: list[str], offset: tuple[float, float], label: str,
                    end: Mapping[str, Mapping[str, float]] | None = None) -> None:
@@ -177,7 +181,7 @@ class _Builder:
             for l, p in feet.items():
                 target = (p.x - s * offset[0], p.y - s * offset[1], p.z)
                 angles = inverse_kinematics(l, target, geometry, None, near=start[l])
-                changes.update({_j(l, k): v for k, v in zip(("shoulder", "upper_arm", "forearm"), angles)})
+                changes.update(_limb_goals(l, angles))
             return changes
 
         final = {}
@@ -314,8 +318,7 @@ def plan_arm(config: GaitConfig, word: str, start: Mapping[str, float]) -> Traje
     except IKError as exc:
         raise PlanError(str(exc)) from None
     b = _Builder(config, start)
-    b.move({_j(MANIPULATOR_LIMB, k): v for k, v in zip(("shoulder", "upper_arm", "forearm"), goal)},
-           word)
+    b.move(_limb_goals(MANIPULATOR_LIMB, goal), word)
     return b.trajectory(word, config.duration("arm"))
 
 
