@@ -13,8 +13,6 @@ serial_bridge_node:
     reconnect_backoff_min: 0.1
     reconnect_backoff_max: 2.0
     read_timeout: 0.005
-    mx_speed: 120
-    ax_speed: 0
     morphogear:
       startup_delay: 0.5
       torque_poll_period: 1.0

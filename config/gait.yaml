@@ -7,9 +7,11 @@ gait_node:
     idle_publish_rate: 1.0  # Rate of /joint_commands while idle (Hz); 0 publishes only once on becoming idle
     status_rate: 1.0  # Rate of /gait_status besides every change (Hz)
     time_scale: 1.0  # Multiplies every primitive duration
-    max_joint_speed: 4.0  # No joint goal moves faster (rad/s); a primitive is slowed down to respect it
+    # The joint speed limits come from robot.yaml's mx_speed / ax_speed (what the bridge sets).
+    gait:
+      type: "paper"  # paper (both side limbs together, 4 s), balanced (sway, one limb at a time) or trajectory (foot paths)
     duration:
-      step: 7.0  # One step in any direction (s; paper: 4 s, without the balance sway)
+      step: 4.0  # One step in any direction (s; paper: 4 s)
       rotation: 10.0  # Rotation in place (s; paper: 10 s)
       cancel_rotation: 6.0  # Return to stance after a cancelled rotation, all four limbs (s)
       switch_mode: 15.0  # Mode switch (s; paper: 15 s)
@@ -23,11 +25,19 @@ gait_node:
     step:
       sweep_angle: 0.5235987755982988  # Shoulder extreme of the supporting limbs during a step (rad)
       lead_lift: 0.17453292519943295  # Upper-arm raise of the leading and trailing limbs during the sweep (rad)
-      sweep_time_factor: 3.0  # The sweep's share of a step's time, relative to its joint travel (1: every segment peaks at the same joint speed)
       xi_formula: "paper"  # Lift compensation: paper, corrected (authors' later code) or straight (exact chord)
-    balance:
-      sway: 0.04  # Before a limb is lifted, the body moves until its centre is this far inside the triangle of the other three feet (m); 0 lifts without moving the body (the paper)
-      sway_time_factor: 4.0  # A sway's share of its primitive's time, relative to its joint travel
+    balance:  # the balanced gait only
+      sway: 0.04  # Before a limb is lifted, the body moves until its centre is this far inside the triangle of the other three feet (m)
+      sway_time_factor: 1.5  # A sway's share of its primitive's time, relative to its joint travel
+      sweep_time_factor: 1.0  # The sweep's share of a step's time, relative to its joint travel
+      step_duration: 12.5  # One step (s; replaces duration.step)
+    trajectory:  # the trajectory gait only
+      cycle_time: 4.5  # One foot-path cycle (s; the authors' 4 s needs 4.34 s at mx_speed 120)
+      cycles: 3  # Foot-path cycles per step command
+      stroke_start: 0.9  # Stroke start, share of the longest reach S in front of the upper-arm joint
+      stroke_end: 0.1  # Stroke end, share of S
+      clearance: 0.01  # The foot path's ground line lies this much higher than the stance foot (m)
+      arc_height: 0.15  # Height of the return arc, share of the stroke's length
     rotation:
       angle: 0.5235987755982988  # Shoulder rotation of a turn in place (rad)
     lift:

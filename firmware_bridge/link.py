@@ -33,7 +33,7 @@ from firmware_bridge import morphogear, ticks
 from firmware_bridge.codec import Frame
 from firmware_bridge.joints import (JOINT_NAMES, LIMB_KINDS, LIMBS, JointLimits, LimitError,
                                     joint_name, limits_from_params, split_joint_name)
-from firmware_bridge.params import ParamSpec, defaults
+from firmware_bridge.params import SERVO_SPEED_PARAMS, ParamSpec, defaults
 from firmware_bridge.servo import KIND_MODELS, TicksCalibration, load_models
 
 PROFILES = ("morphogear", "ticks")
@@ -67,10 +67,7 @@ def _table() -> list[ParamSpec]:
         _spec("reconnect_backoff_max", 2.0, "longest wait between reopening attempts (s)",
               (0.01, 60.0)),
         _spec("read_timeout", 0.005, "serial read timeout of the I/O thread (s)", (0.0005, 1.0)),
-        _spec("mx_speed", morphogear.MX_SPEED_STARTUP,
-              "MX Moving Speed sent at start-up (0.114 rpm units)", (0, 1023)),
-        _spec("ax_speed", morphogear.AX_SPEED_STARTUP,
-              "AX Moving Speed sent at start-up (0 = maximum)", (0, 1023)),
+        *SERVO_SPEED_PARAMS,
         _spec("morphogear.startup_delay", 0.5, "wait after reboot and after speeds at start-up (s)",
               (0.0, 5.0)),
         _spec("morphogear.torque_poll_period", 1.0, "seconds between 0x04 torque reads (keep-alive "

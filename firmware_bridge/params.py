@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from typing import Any, Iterable
 
 from firmware_bridge.joints import DEFAULT_LIMITS, JOINT_KINDS
+from firmware_bridge.morphogear import AX_SPEED_STARTUP, MX_SPEED_STARTUP
 
 
 @dataclass(frozen=True)
@@ -120,3 +121,18 @@ JOINT_LIMIT_PARAMS: tuple[ParamSpec, ...] = tuple(
               f"[lower, upper] limits of every {kind} joint (rad, inclusive); shared, from robot.yaml",
               (-math.pi, math.pi))
     for kind in JOINT_KINDS)
+
+
+#: The Dynamixel Moving Speed the bridge sends at start-up (config/robot.yaml): shared,
+#: because it caps what any joint plan may ask of a servo (gait_node derives its speed
+#: limits from these two values, see morphoarms_ros.gait.config.joint_speed_limits).
+SERVO_SPEED_PARAMS: tuple[ParamSpec, ...] = (
+    ParamSpec("mx_speed", MX_SPEED_STARTUP,
+              "MX Moving Speed sent at start-up (0.114 rpm units; 0 = the servo's maximum); "
+              "shared, from robot.yaml: no gait plan moves an MX joint faster",
+              (0, 1023), read_only=True),
+    ParamSpec("ax_speed", AX_SPEED_STARTUP,
+              "AX Moving Speed sent at start-up (0.111 rpm units; 0 = the servo's maximum); "
+              "shared, from robot.yaml: no gait plan moves a gripper faster",
+              (0, 1023), read_only=True),
+)

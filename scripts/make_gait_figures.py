@@ -19,7 +19,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 from firmware_bridge.joints import STANCE  # noqa: E402
 from morphoarms_ros.body_sim import simulate  # noqa: E402
-from morphoarms_ros.gait import PAPER_GAIT, GaitConfig, GaitEngine, start_pose  # noqa: E402
+from morphoarms_ros.gait import GaitConfig, GaitEngine, start_pose  # noqa: E402
 from morphoarms_ros.gait.plot import plot_trajectory  # noqa: E402
 from morphoarms_ros.gait.primitives import compensation  # noqa: E402
 from morphoarms_ros.kinematics import forward_kinematics  # noqa: E402
@@ -84,7 +84,7 @@ def xi_figure(base: GaitConfig) -> None:
 def main() -> int:
     FIGURES.mkdir(parents=True, exist_ok=True)
     config = GaitConfig.from_files()
-    xi_figure(config.with_changes(**PAPER_GAIT))  # the xi question is the sweep's
+    xi_figure(config)  # the xi question is the sweep's
     print("\nprimitive        mode          duration (s)  forward (mm)  left (mm)  yaw (deg)  slip (mm)")
     for word, mode in (("step_forward", Mode.LOCOMOTION), ("step_left", Mode.LOCOMOTION),
                        ("rotate_left", Mode.LOCOMOTION), ("switch_mode", Mode.LOCOMOTION),

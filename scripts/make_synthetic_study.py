@@ -4,7 +4,7 @@
 Each participant's session is a scripted operator doing a short version of the paper's
 task (forward steps, the switch to manipulation, one to three grasp trials, the switch
 back, the steps back), written with the scripted-session tools at time_scale 0.25 with
-the paper's gait (PAPER_GAIT: its 4 s step) and 30 Hz, so a 10-participant study replays
+the paper's gait (the default: its 4 s step) and 30 Hz, so a 10-participant study replays
 in seconds. The questionnaire answers are drawn
 from a seeded model of each participant's attitude (SUS near the paper's 70 +- 17, UEQ
 scales near +1), with one participant answering the UEQ at random so that the
@@ -24,7 +24,6 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from morphoarms_ros.gait import PAPER_GAIT  # noqa: E402
 from morphoarms_ros.session.scripted import write_scripted_session  # noqa: E402
 from morphoarms_ros.study.answers import answer_columns, pair_columns  # noqa: E402
 from morphoarms_ros.study.participants import COLUMNS as PARTICIPANT_COLUMNS  # noqa: E402
@@ -124,7 +123,7 @@ def main(argv=None) -> int:
     for participant in ids:
         gestures, duration = task_gestures(steps=rng.randint(1, 3), trials=rng.randint(1, 3))
         write_scripted_session(args.out / SESSIONS / participant / "bag", gestures,
-                               rate=RATE_HZ, duration=duration, time_scale=TIME_SCALE, **PAPER_GAIT,
+                               rate=RATE_HZ, duration=duration, time_scale=TIME_SCALE,
                                noise=0.001, seed=rng.randint(0, 10_000))
     print(f"wrote {args.out}: {args.participants} participants with answers and one "
           f"session bag each")

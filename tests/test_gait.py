@@ -9,13 +9,15 @@ import pytest
 
 from firmware_bridge.joints import JOINT_NAMES, LIMBS, STANCE, JointLimits, stance_pose
 from morphoarms_ros.config import load_node_params
-from morphoarms_ros.gait import (GAIT_DEFAULTS, GAIT_PARAMETERS, PAPER_GAIT, GaitConfig, GaitEngine,
-                                 start_pose)
+from morphoarms_ros.gait import (GAIT_DEFAULTS, GAIT_PARAMETERS, GAIT_TYPES, GaitConfig, GaitEngine,
+                                 PlanError, start_pose)
+from morphoarms_ros.gait.config import joint_speed_limits
 from morphoarms_ros.gait.primitives import manipulation_pose
 from morphoarms_ros.kinematics import LimbGeometry, forward_kinematics, limb_angles
 from morphoarms_ros.vocabulary import COMMANDS, Mode
 
 CONFIG = GaitConfig.from_files()
+GAITS = {name: CONFIG.with_changes(**{"gait.type": name}) for name in GAIT_TYPES}
 # Each command and the resting modes it is valid in, from the paper (robot.md).
 VALID_IN = {
     **{w: {Mode.LOCOMOTION} for w in ("step_forward", "step_backward", "step_left", "step_right",
@@ -38,11 +40,13 @@ def check_invariants(config, trajectory, start):
     for _, vector in points:
         for name, value in zip(JOINT_NAMES, vector):
             assert limits.within(name, value), (trajectory.name, name, value)
+    # Sampled at 1 kHz, no joint moves faster than its servo's configured Moving Speed.
     fastest = 0.0
+    speed = config.joint_speed_vector
     for (t0, a), (t1, b) in zip(points, points[1:]):
         if t1 > t0:
-            fastest = max(fastest, max(abs(y - x) for x, y in zip(a, b)) / (t1 - t0))
-    assert fastest <= config["max_joint_speed"] * (1 + 1e-6), (trajectory.name, fastest)
+            fastest = max(fastest, max(abs(y - x) / v for x, y, v in zip(a, b, speed)) / (t1 - t0))
+    assert fastest <= 1 + 1e-6, (trajectory.name, fastest)
     return points
 
 
@@ -65,17 +69,71 @@ def test_every_primitive_stays_within_limits_and_speed(word, mode, time_scale):
         other = Mode.MANIPULATION if mode == Mode.LOCOMOTION else Mode.LOCOMOTION
         assert final_mode == other
         assert end == pytest.approx(start_pose(config, other))
-    elif mode == Mode.LOCOMOTION:
+    elif mode == Mode.LOCOMOTION and not word.startswith("step"):
         assert end == pytest.approx(stance_pose(config["gripper.closed"]))
 
 
+def end_poses(config):
+    """(mode, pose) of every pose a primitive of this gait can end in, as far as a
+    different next primitive cares: stance, each step's end, the manipulation pose and
+    one after arm moves."""
+    poses = [(Mode.LOCOMOTION, stance_pose(config["gripper.closed"]))]
+    for word in ("step_forward", "step_backward", "step_left", "step_right"):
+        trajectory, _ = GaitEngine(config).plan(word, Mode.LOCOMOTION, poses[0][1])
+        end = trajectory.sample(trajectory.duration)
+        if all(end != p for _, p in poses):
+            poses.append((Mode.LOCOMOTION, end))
+    engine = GaitEngine(config, Mode.MANIPULATION)
+    poses.append((Mode.MANIPULATION, engine.sample(0.0)))
+    t = 0.0
+    for word in ("arm_left", "arm_up", "gripper_open"):
+        t = engine.command(word, t).t_end
+    poses.append((Mode.MANIPULATION, engine.sample(t)))
+    return poses
+
+
+@pytest.mark.parametrize("gait", GAIT_TYPES)
+def test_every_primitive_of_every_gait_from_every_end_pose_keeps_to_the_servos_speed(gait):
+    config = GAITS[gait]
+    planned = 0
+    for mode, start in end_poses(config):
+        for word, modes in VALID_IN.items():
+            if mode in modes:
+                try:
+                    trajectory, _ = GaitEngine(config, mode, start).plan(word, mode, start)
+                except PlanError as exc:  # an arm move out of reach: refused, nothing planned
+                    assert word.startswith("arm_"), exc
+                    continue
+                check_invariants(config, trajectory, start)
+                planned += 1
+    assert planned >= 15
+
+
+def test_the_speed_limits_are_the_bridges_moving_speeds():
+    limits = CONFIG.speed_limits
+    # mx_speed 120 x 0.114 rpm: 1.43 rad/s on every MX joint; ax_speed 0: the AX-12A's maximum.
+    for kind in ("shoulder", "upper_arm", "forearm"):
+        assert limits[kind] == pytest.approx(120 * 0.114 * 2 * math.pi / 60)
+    assert limits["gripper"] == pytest.approx(59.0 * 2 * math.pi / 60)
+    slower = GaitConfig.from_params({"mx_speed": 60, "ax_speed": 100})
+    assert slower.speed_limits["upper_arm"] == pytest.approx(limits["upper_arm"] / 2)
+    assert slower.speed_limits["gripper"] == pytest.approx(100 * 0.111 * 2 * math.pi / 60)
+    assert joint_speed_limits(2000, 0)["shoulder"] == pytest.approx(55.0 * 2 * math.pi / 60)
+    robot = load_node_params("robot.yaml", "gait_node")
+    assert GaitConfig.from_params(robot).speed_units == (robot["mx_speed"], robot["ax_speed"])
+
+
 def test_durations_are_the_papers_and_scale():
-    engine = GaitEngine(CONFIG.with_changes(**PAPER_GAIT))
+    engine = GaitEngine(CONFIG)
     stance = start_pose(CONFIG, Mode.LOCOMOTION)
     manip = start_pose(CONFIG, Mode.MANIPULATION)
-    assert engine.plan("step_forward", Mode.LOCOMOTION, stance)[0].duration == pytest.approx(4.0)
-    balanced = GaitEngine(CONFIG).plan("step_forward", Mode.LOCOMOTION, stance)[0]
-    assert balanced.duration == pytest.approx(CONFIG["duration.step"]) and balanced.duration > 4.0
+    step = engine.plan("step_forward", Mode.LOCOMOTION, stance)[0]
+    assert step.duration == pytest.approx(4.0) and not step.stretched
+    # The next step in the same direction swings the side limbs 60 deg in the air: still 4 s.
+    again = engine.plan("step_forward", Mode.LOCOMOTION, step.sample(step.duration))[0]
+    assert again.duration == pytest.approx(4.0) and not again.stretched
+    balanced = GaitEngine(GAITS["balanced"]).plan("step_forward", Mode.LOCOMOTION, stance)[0]
+    assert balanced.duration == pytest.approx(CONFIG["balance.step_duration"]) and balanced.duration > 4.0
     assert engine.plan("rotate_left", Mode.LOCOMOTION, stance)[0].duration == pytest.approx(10.0)
     assert engine.plan("switch_mode", Mode.LOCOMOTION, stance)[0].duration == pytest.approx(15.0)
     assert engine.plan("gripper_open", Mode.MANIPULATION, manip)[0].duration == pytest.approx(5.0)
@@ -84,17 +142,28 @@ def test_durations_are_the_papers_and_scale():
         2 * CONFIG["duration.step"])
 
 
-def test_a_too_short_duration_is_stretched_to_the_speed_limit():
-    config = CONFIG.with_changes(duration__step=0.2, max_joint_speed=2.0)
-    trajectory, _ = GaitEngine(config).plan("step_forward", Mode.LOCOMOTION, stance_pose())
-    assert trajectory.duration > 0.2
+def test_a_primitive_the_servos_cannot_take_in_its_duration_is_stretched_and_says_so():
+    config = GaitConfig.from_params({"duration.step": 0.2, "mx_speed": 60})
+    engine = GaitEngine(config)
+    result = engine.command("step_forward", 0.0)
+    trajectory, _ = engine.active_trajectory()
+    assert trajectory.duration > 0.2 and trajectory.stretched and trajectory.requested == 0.2
+    status = engine.status(0.1)
+    assert status.stretched and status.duration == pytest.approx(result.t_end)
     check_invariants(config, trajectory, stance_pose())
+    # A change of direction first returns to the initial position: longer than 4 s, said so.
+    engine = GaitEngine(CONFIG)
+    t = engine.command("step_forward", 0.0).t_end
+    assert not engine.status(t).stretched
+    turn = engine.command("step_left", t)
+    assert turn.t_end - t > 4.0 and engine.status(t).stretched
 
 
 @pytest.mark.parametrize("word, leading", [("step_forward", "front"), ("step_backward", "back"),
                                            ("step_left", "left"), ("step_right", "right")])
-def test_step_sequence(word, leading):
-    config = CONFIG
+@pytest.mark.parametrize("gait", ["paper", "balanced"])
+def test_step_sequence(word, leading, gait):
+    config = GAITS[gait]
     trajectory, _ = GaitEngine(config).plan(word, Mode.LOCOMOTION, stance_pose())
     opposite = {"front": "back", "back": "front", "left": "right", "right": "left"}[leading]
     side = [l for l in LIMBS if l not in (leading, opposite)]
@@ -121,16 +190,60 @@ def test_step_sequence(word, leading):
             assert pose[f"{limb}_upper_arm"] <= STANCE["upper_arm"] + 1e-9
             if 5 <= i <= 15:  # xi grows from 0 at the extremes (quadratically for the paper's)
                 assert pose[f"{limb}_upper_arm"] < STANCE["upper_arm"] - 1e-4
-        for limb in (leading, opposite):
+        for limb in (leading, opposite):  # the paper's rise grows with the sweep's progress
             assert pose[f"{limb}_upper_arm"] > STANCE["upper_arm"]
-    # Outside the sweep at most one limb is off the ground at a time.
-    for t in trajectory.times(100):
-        if t0 <= t <= t1:
-            continue
+    if gait == "balanced":  # outside the sweep at most one limb is off the ground at a time
+        for t in trajectory.times(100):
+            if t0 <= t <= t1:
+                continue
+            pose = trajectory.sample(t)
+            raised = [l for l in side if pose[f"{l}_upper_arm"] > STANCE["upper_arm"] + 1e-6]
+            assert len(raised) <= 1
+        assert trajectory.sample(trajectory.duration) == pytest.approx(stance_pose())
+        return
+    # The paper's: both side limbs are off the ground exactly together; the step ends with
+    # them swept back, the other two at stance.
+    for t in trajectory.times(RATE):
         pose = trajectory.sample(t)
-        raised = [l for l in side if pose[f"{l}_upper_arm"] > STANCE["upper_arm"] + 1e-6]
-        assert len(raised) <= 1
-    assert trajectory.sample(trajectory.duration) == pytest.approx(stance_pose())
+        raised = {l for l in side if pose[f"{l}_upper_arm"] > STANCE["upper_arm"] + 1e-6}
+        assert raised in (set(), set(side)), t
+    end = trajectory.sample(trajectory.duration)
+    expected = stance_pose()
+    for limb in side:
+        expected[f"{limb}_shoulder"] = at_end[f"{limb}_shoulder"]
+    assert end == pytest.approx(expected)
+
+
+@pytest.mark.parametrize("first, then, returns", [
+    ("step_forward", "step_forward", False), ("step_forward", "step_backward", False),
+    ("step_forward", "step_left", True), ("step_left", "step_right", False),
+    ("step_forward", "rotate_left", True), ("step_right", "switch_mode", True)])
+def test_the_paper_gait_returns_to_the_initial_position_only_when_the_next_primitive_needs_it(
+        first, then, returns):
+    engine = GaitEngine(CONFIG)
+    t = engine.command(first, 0.0).t_end
+    start = engine.sample(t)
+    assert engine.command(then, t).accepted
+    trajectory, _ = engine.active_trajectory()
+    labels = [label for _, _, label in trajectory.segment_labels()]
+    # Returning means each limb away from stance goes back alone, lifted and put down.
+    singles = [label for label in labels if label.startswith("put down ") and " and " not in label]
+    assert bool(singles) == returns, labels
+    if then == first:  # the side limbs swing 60 deg through the air, from back to front
+        turn = next(a for a, b, label in trajectory.segment_labels() if label.startswith("turn "))
+        lifted = trajectory.sample(turn)
+        for limb in ("left", "right"):
+            assert lifted[f"{limb}_shoulder"] == pytest.approx(start[f"{limb}_shoulder"])
+        turned = trajectory.sample(next(b for a, b, label in trajectory.segment_labels()
+                                        if label.startswith("turn ")))
+        for limb in ("left", "right"):
+            assert turned[f"{limb}_shoulder"] == pytest.approx(-start[f"{limb}_shoulder"])
+            assert abs(turned[f"{limb}_shoulder"] - start[f"{limb}_shoulder"]) == \
+                pytest.approx(2 * CONFIG["step.sweep_angle"])
+    if then == "step_backward":  # the side limbs already stand where a backward step starts
+        assert labels[0] == "sweep"
+
+
 
 
 @pytest.mark.parametrize("word, sign", [("rotate_left", -1.0), ("rotate_right", 1.0)])
@@ -346,7 +459,8 @@ def test_config_reads_the_shared_joint_limits():
 
 
 @pytest.mark.parametrize("name, value", [("time_scale", 0.0), ("time_scale", "fast"),
-                                         ("step.xi_formula", "magic"), ("max_joint_speed", float("nan")),
+                                         ("step.xi_formula", "magic"), ("gait.type", "fast"),
+                                         ("mx_speed", -1), ("mx_speed", 1.5),
                                          ("duration.step", True)])
 def test_bad_parameters_are_refused_with_their_name(name, value):
     with pytest.raises(ValueError, match=name.replace(".", r"\.")):

@@ -12,6 +12,13 @@ bool busy
 string active_primitive
 # Progress of the running primitive, 0..1.
 float32 progress
+# Planned duration of the running primitive (s, 0 when idle), and whether the servos'
+# configured speed made it longer than its duration parameter asks.
+float32 duration
+bool stretched
+
+# The gait type steps are planned with (gait_node's gait.type: paper, balanced, trajectory).
+string gait_type
 
 # The last command received, whether it was accepted and, if not, why.
 string last_command

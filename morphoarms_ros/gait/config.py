@@ -7,11 +7,14 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
-from firmware_bridge.joints import JointLimits, limits_from_params
-from firmware_bridge.params import ParamSpec, defaults
+from firmware_bridge.joints import JOINT_NAMES, JointLimits, limits_from_params, split_joint_name
+from firmware_bridge.params import SERVO_SPEED_PARAMS, ParamSpec, defaults
+from firmware_bridge.servo import KIND_MODELS, load_models
 from morphoarms_ros.kinematics import LimbGeometry
 
 XI_FORMULAS = ("paper", "corrected", "straight")
+#: The gait types (gait.type), one module each under morphoarms_ros/gait/gaits/.
+GAIT_TYPES = ("paper", "balanced", "trajectory")
 
 
 _DEG = math.pi / 180
@@ -24,11 +27,12 @@ GAIT_PARAMETERS: tuple[ParamSpec, ...] = (
               (0.0, 50.0)),
     ParamSpec("status_rate", 1.0, "Rate of /gait_status besides every change (Hz)", (0.1, 50.0)),
     ParamSpec("time_scale", 1.0, "Multiplies every primitive duration", (0.1, 10.0)),
-    ParamSpec("max_joint_speed", 4.0,
-              "No joint goal moves faster (rad/s); a primitive is slowed down to respect it",
-              (0.1, 20.0)),
-    ParamSpec("duration.step", 7.0,
-              "One step in any direction (s; paper: 4 s, without the balance sway)", (0.1, 120.0)),
+    ParamSpec("gait.type", "paper",
+              "Gait of the steps: paper (both side limbs together, the paper's 4 s), balanced "
+              "(a sway before each single-limb lift) or trajectory (the authors' foot-path gait); "
+              "changed only while idle, the robot first returns to stance",
+              choices=GAIT_TYPES),
+    ParamSpec("duration.step", 4.0, "One step in any direction (s; paper: 4 s)", (0.1, 120.0)),
     ParamSpec("duration.rotation", 10.0, "Rotation in place (s; paper: 10 s)", (0.1, 120.0)),
     ParamSpec("duration.cancel_rotation", 6.0,
               "Return to stance after a cancelled rotation, all four limbs (s)", (0.1, 120.0)),
@@ -47,18 +51,38 @@ GAIT_PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("step.lead_lift", 10 * _DEG,
               "Upper-arm raise of the leading and trailing limbs during the sweep (rad)",
               (0.0, math.pi / 4)),
-    ParamSpec("step.sweep_time_factor", 3.0,
-              "The sweep's share of a step's time, relative to its joint travel (1: every segment "
-              "peaks at the same joint speed)", (0.2, 10.0)),
     ParamSpec("step.xi_formula", "paper",
               "Lift compensation: paper, corrected (authors' later code) or straight (exact chord)",
               choices=XI_FORMULAS),
     ParamSpec("balance.sway", 0.04,
-              "Before a limb is lifted, the body moves until its centre is this far inside the "
-              "triangle of the other three feet (m); 0 lifts without moving the body (the paper)",
+              "balanced gait: before a limb is lifted, the body moves until its centre is this far "
+              "inside the triangle of the other three feet (m)", (0.0, 0.1)),
+    ParamSpec("balance.sway_time_factor", 1.5,
+              "balanced gait: a sway's share of its primitive's time, relative to its joint travel",
+              (0.2, 20.0)),
+    ParamSpec("balance.sweep_time_factor", 1.0,
+              "balanced gait: the sweep's share of a step's time, relative to its joint travel "
+              "(1: every segment peaks at the same joint speed)", (0.2, 10.0)),
+    ParamSpec("balance.step_duration", 12.5,
+              "balanced gait: one step (s; it replaces duration.step)", (0.1, 120.0)),
+    ParamSpec("trajectory.cycle_time", 4.5,
+              "trajectory gait: one foot-path cycle, stroke on the ground and return in the air "
+              "(s; the authors' 2 x 200 points at 10 ms, 4 s, need 4.34 s at mx_speed 120)",
+              (0.2, 60.0)),
+    ParamSpec("trajectory.cycles", 3, "trajectory gait: foot-path cycles per step command", (1, 20)),
+    ParamSpec("trajectory.stroke_start", 0.9,
+              "trajectory gait: where the stroke starts, as a share of the longest reach S "
+              "in front of the upper-arm joint", (0.1, 1.0)),
+    ParamSpec("trajectory.stroke_end", 0.1,
+              "trajectory gait: where the stroke ends, as a share of S", (0.0, 0.9)),
+    ParamSpec("trajectory.clearance", 0.01,
+              "trajectory gait: the foot path's ground line lies this much higher than the "
+              "stance foot, h = L_UA sin 30 deg + L_FA - clearance below the upper-arm joint (m)",
               (0.0, 0.1)),
-    ParamSpec("balance.sway_time_factor", 4.0,
-              "A sway's share of its primitive's time, relative to its joint travel", (0.2, 20.0)),
+    ParamSpec("trajectory.arc_height", 0.15,
+              "trajectory gait: height of the return arc as a share of the stroke's length "
+              "(higher arcs need the forearm beyond its -90 deg limit)",
+              (0.05, 2.0)),
     ParamSpec("rotation.angle", 30 * _DEG, "Shoulder rotation of a turn in place (rad)",
               (0.01, math.pi / 2)),
     ParamSpec("lift.upper_arm", 0.0, "Upper arm of a lifted limb (rad)", (-math.pi, math.pi)),
@@ -80,13 +104,6 @@ GAIT_PARAMETERS: tuple[ParamSpec, ...] = (
 )
 
 GAIT_DEFAULTS: Mapping[str, Any] = defaults(GAIT_PARAMETERS)
-
-#: The changes that give the paper's gait exactly: no sway before a lift, the sweep at the
-#: joint speed of every other segment, the paper's 4 s step. On the physics twin this gait
-#: barely walks (docs/twin.md); the defaults add the balance.
-PAPER_GAIT: Mapping[str, Any] = {"balance.sway": 0.0, "step.sweep_time_factor": 1.0,
-                                 "duration.step": 4.0}
-
 
 def _read(params: Mapping[str, Any]) -> dict[str, Any]:
     values = {}
@@ -110,6 +127,37 @@ def _read(params: Mapping[str, Any]) -> dict[str, Any]:
     return values
 
 
+SERVO_SPEED_DEFAULTS: Mapping[str, int] = defaults(SERVO_SPEED_PARAMS)
+
+
+def joint_speed_limits(mx_speed: int, ax_speed: int) -> dict[str, float]:
+    """The fastest each joint kind moves (rad/s) at the Moving Speed the bridge sends at
+    start-up: ``units x speed_unit_rpm`` (servo_models.yaml), or the servo's no-load speed
+    (description/servos.yaml) for 0, which the firmware reads as "maximum"."""
+    from morphoarms_ros.description.model import servo_of
+
+    models = load_models()
+    limits = {}
+    for kind, model_name in KIND_MODELS.items():
+        units = ax_speed if model_name.startswith("AX") else mx_speed
+        no_load = servo_of(kind).no_load_speed_rad_s
+        configured = units * models[model_name].speed_unit_rpm * 2 * math.pi / 60
+        limits[kind] = min(configured, no_load) if units else no_load
+    return limits
+
+
+def _speed_units(params: Mapping[str, Any]) -> tuple[int, int]:
+    units = []
+    for spec in SERVO_SPEED_PARAMS:
+        value = params.get(spec.name, spec.default)
+        if isinstance(value, bool) or not isinstance(value, int) \
+                or not spec.range[0] <= value <= spec.range[1]:
+            raise ValueError(f"{spec.name} must be an integer in [{spec.range[0]}, "
+                             f"{spec.range[1]}], got {value!r}")
+        units.append(value)
+    return units[0], units[1]
+
+
 @dataclass(frozen=True)
 class GaitConfig:
     """Everything the gait core needs. Build it with :meth:`from_params` from the flat
@@ -117,15 +165,18 @@ class GaitConfig:
 
     params: Mapping[str, Any] = field(default_factory=lambda: dict(GAIT_DEFAULTS))
     limits: JointLimits = field(default_factory=JointLimits)
+    #: (mx_speed, ax_speed): the Moving Speed units the bridge configures (robot.yaml).
+    speed_units: tuple[int, int] = (SERVO_SPEED_DEFAULTS["mx_speed"], SERVO_SPEED_DEFAULTS["ax_speed"])
 
     def __post_init__(self):
         object.__setattr__(self, "params", _read(self.params))
 
     @classmethod
     def from_params(cls, params: Mapping[str, Any]) -> "GaitConfig":
-        """Gait parameters (missing ones take their defaults) and ``joint_limits.<kind>``;
-        raises ValueError naming the first bad value."""
-        return cls(dict(params), limits_from_params(params))
+        """Gait parameters (missing ones take their defaults), ``joint_limits.<kind>`` and
+        the servo speeds ``mx_speed`` / ``ax_speed``; raises ValueError naming the first bad
+        value."""
+        return cls(dict(params), limits_from_params(params), _speed_units(params))
 
     @classmethod
     def from_files(cls, gait_file: str = "gait.yaml", robot_file: str = "robot.yaml",
@@ -146,6 +197,20 @@ class GaitConfig:
         return LimbGeometry(p["geometry.body_radius"], p["geometry.shoulder_link"],
                             p["geometry.upper_arm"], p["geometry.forearm"])
 
+    @functools.cached_property
+    def speed_limits(self) -> dict[str, float]:
+        """Fastest joint speed per joint kind (rad/s): what the bridge lets each servo do."""
+        return joint_speed_limits(*self.speed_units)
+
+    @functools.cached_property
+    def joint_speed_vector(self) -> tuple[float, ...]:
+        """The speed limit of each joint, in JOINT_NAMES order (rad/s)."""
+        return tuple(self.speed_limits[split_joint_name(n)[1]] for n in JOINT_NAMES)
+
+    @property
+    def gait_type(self) -> str:
+        return self.params["gait.type"]
+
     def duration(self, kind: str) -> float:
         return self.params[f"duration.{kind}"] * self.params["time_scale"]
 
@@ -153,4 +218,4 @@ class GaitConfig:
         """A copy with some parameters changed (dotted names given with ``__`` for ``.``)."""
         params = dict(self.params)
         params.update({k.replace("__", "."): v for k, v in changes.items()})
-        return GaitConfig(params, self.limits)
+        return GaitConfig(params, self.limits, self.speed_units)

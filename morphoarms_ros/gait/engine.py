@@ -61,6 +61,16 @@ class EngineStatus:
     last_reason: str
     commands_accepted: int
     commands_rejected: int
+    #: The gait type steps are planned with (gait.type).
+    gait_type: str = "paper"
+    #: The running primitive's planned duration (s), and whether the servos' speed made
+    #: it longer than asked (its duration parameter).
+    duration: float = 0.0
+    stretched: bool = False
+
+
+#: The primitive that brings the robot back to stance before a new gait type is used.
+TO_STANCE = "to_stance"
 
 
 @dataclass
@@ -162,7 +172,10 @@ class GaitEngine:
         command, accepted, reason = self._last
         return EngineStatus(t, self.mode, active is not None,
                             active.trajectory.name if active else "", progress,
-                            command, accepted, reason, self._accepted, self._rejected)
+                            command, accepted, reason, self._accepted, self._rejected,
+                            self.config.gait_type,
+                            active.trajectory.duration if active else 0.0,
+                            active.trajectory.stretched if active else False)
 
     def pop_events(self) -> list[PrimitiveEvent]:
         events, self._events = self._events, []
@@ -204,7 +217,9 @@ class GaitEngine:
         return self.command("switch_mode", t)
 
     def reconfigure(self, config: GaitConfig, t: float) -> str | None:
-        """Use ``config`` from now on (idle only; mode, pose and counters are kept).
+        """Use ``config`` from now on (idle only; mode, pose and counters are kept). A new
+        gait type in locomotion mode first brings the robot back to stance (the
+        ``to_stance`` primitive), so that every gait starts from the initial position.
         Returns None when applied, else the reason it was refused."""
         if self.busy(t):
             return "cannot change the gait configuration while a primitive runs"
@@ -212,7 +227,16 @@ class GaitEngine:
             validate_config(config)
         except ValueError as exc:
             return str(exc)
+        new_type = config.gait_type != self.config.gait_type
         self.config = config
+        if new_type and self._mode == Mode.LOCOMOTION:
+            try:
+                trajectory = primitives.plan_to_stance(config, TO_STANCE, self._pose)
+            except PlanError as exc:  # cannot happen from a pose a primitive ended in
+                return str(exc)
+            if trajectory.paths:
+                self._active = _Active(trajectory, t, self._mode)
+                self._events.append(PrimitiveEvent("started", TO_STANCE, t, t + trajectory.duration))
         return None
 
     def plan(self, word: str, mode: Mode, pose: Mapping[str, float]) -> tuple[Trajectory, Mode]:
@@ -339,7 +363,7 @@ class GaitLoop:
 def _status_key(status: EngineStatus) -> tuple:
     return (status.mode, status.busy, status.active_primitive, status.last_command,
             status.last_accepted, status.last_reason, status.commands_accepted,
-            status.commands_rejected)
+            status.commands_rejected, status.gait_type)
 
 
 def stamp_parts(t: float) -> tuple[int, int]:

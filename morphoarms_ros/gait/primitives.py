@@ -1,276 +1,60 @@
-"""The motion primitives: each plans a joint trajectory of all 16 joints from a pose.
+"""The motion primitives: each plans a joint trajectory of all 16 joints from the pose
+the last one ended in.
 
-Sequences follow the MorphoArms paper (robot.md): a step repositions the two limbs
-across the walking direction, sweeps them with the body lifted by xi, and returns every
-limb to stance; a rotation turns all shoulders with the feet down, then brings the limbs
-back one by one; the mode switch turns the side limbs forward and raises the front limb.
+Steps come from the gait type (``gait.type``, morphoarms_ros/gait/gaits/); the rest is
+shared: a rotation turns all shoulders with the feet down, then brings the limbs back one
+by one; the mode switch turns the side limbs forward and raises the front limb; the arm
+moves the front limb's gripper by inverse kinematics. A primitive that needs the initial
+position (stance) first returns to it, limb by limb.
 """
 from __future__ import annotations
 
-import math
-from typing import Callable, Mapping
+from typing import Mapping
 
-from firmware_bridge.joints import LIMB_KINDS, LIMBS, STANCE, joint_name
+from firmware_bridge.joints import LIMBS, STANCE
+from morphoarms_ros.gait.builder import (OPPOSITE_LIMB, STEP_LEADING_LIMB, Builder,
+                                         compensation, j, limb_goals, toward)
 from morphoarms_ros.gait.config import GaitConfig
-from morphoarms_ros.gait.trajectory import Path, PlanError, Trajectory, Vector, timed, to_vector
-from morphoarms_ros.kinematics import (LIMB_DIRECTIONS, IKError, forward_kinematics,
-                                       inverse_kinematics, lift_compensation, limb_angles,
-                                       straight_line_compensation, theta_tilde)
+from morphoarms_ros.gait.gaits import STEP_PLANNERS
+from morphoarms_ros.gait.trajectory import PlanError, Trajectory
+from morphoarms_ros.kinematics import IKError, forward_kinematics, inverse_kinematics, limb_angles
 
-#: Leading limb of each step direction (the walking directions are along the limbs).
-STEP_LEADING_LIMB = {"step_forward": "front", "step_backward": "back",
-                     "step_left": "left", "step_right": "right"}
-MIRRORED_LIMBS = (LIMBS[0],) + tuple(reversed(LIMBS[1:]))
-OPPOSITE_LIMB = {"front": "back", "back": "front", "left": "right", "right": "left"}
+__all__ = ["STEP_LEADING_LIMB", "OPPOSITE_LIMB", "MANIPULATOR_LIMB", "ARM_DIRECTIONS", "toward",
+           "compensation", "plan_step", "plan_rotation", "plan_to_stance", "manipulation_pose",
+           "plan_to_manipulation", "plan_to_locomotion", "plan_arm", "plan_gripper"]
+
 #: The limb that becomes the manipulator.
 MANIPULATOR_LIMB = "front"
 ARM_DIRECTIONS = {"arm_forward": (1, 0, 0), "arm_backward": (-1, 0, 0), "arm_left": (0, 1, 0),
                   "arm_right": (0, -1, 0), "arm_up": (0, 0, 1), "arm_down": (0, 0, -1)}
 
-#: Moves along the neighbours' edge tried for a sway, smallest first (m).
-SWAY_ALONG_M = tuple(sorted((k * 0.005 * sign for k in range(17) for sign in (1, -1)), key=abs))
-#: Parts of the sway tried when the whole would take a standing limb out of its limits
-#: (after a turn in place every shoulder is at its limit).
-SWAY_FRACTIONS = (1.0, 0.75, 0.5, 0.25)
-THETA1_INIT = -STANCE["upper_arm"]  # positive stance angle of the upper arm (30 deg)
-_STILL = 1e-9
-
-
-def toward(limb: str, leading: str) -> float:
-    """+1 or -1: the sign of a shoulder turn that swings ``limb`` towards ``leading``."""
-    return 1.0 if math.sin(LIMB_DIRECTIONS[leading] - LIMB_DIRECTIONS[limb]) > 0 else -1.0
-
-
-def _j(limb: str, kind: str) -> str:
-    return joint_name(limb, kind)
-
-
-def _limb_goals(limb: str, angles) -> dict[str, float]:
-    """The three limb joints of ``limb`` (shoulder, upper arm, forearm) by joint name."""
-    return {_j(limb, k): v for k, v in zip(LIMB_KINDS, angles)}
-
-
-class _Builder:
-    """Accumulates paths from a start pose; each move starts where the last one ended."""
-
-    def __init__(self, config: GaitConfig, start: Mapping[str, float]):
-        self.config = config
-        self.pose = dict(start)
-        self.start = to_vector(start)
-        self.paths: list[Path] = []
-
-    def move(self, changes: Mapping[str, float], label: str) -> None:
-        new = dict(self.pose)
-        new.update(changes)
-        before, after = to_vector(self.pose), to_vector(new)
-        if max(abs(a - b) for a, b in zip(before, after)) > _STILL:
-            self.paths.append(Path(before, after, label=label))
-        self.pose = new
-
-    def curve(self, end_changes: Mapping[str, float], fn: Callable[[float], Mapping[str, float]],
-              label: str, time_factor: float = 1.0) -> None:
-        """A curved path: ``fn(s)`` gives the changing joints, the rest hold."""
-        base = dict(self.pose)
-        before = to_vector(base)
-
-        def at(s: float) -> Vector:
-            point = dict(base)
-            point.update(fn(s))
-            return to_vector(point)
-
-        self.pose.update(end_changes)
-        self.paths.append(Path(before, to_vector(self.pose), curve=at, label=label,
-                               time_factor=time_factor))
-
-    def lifted(self, limb: str, shoulder: float | None = None) -> dict[str, float]:
-        changes = {_j(limb, "upper_arm"): self.config["lift.upper_arm"],
-                   _j(limb, "forearm"): self.config["lift.forearm"]}
-        if shoulder is not None:
-            changes[_j(limb, "shoulder")] = shoulder
-        return changes
-
-    def at_stance(self, limb: str) -> bool:
-        return all(abs(self.pose[_j(limb, k)] - STANCE[k]) <= _STILL for k in STANCE)
-
-    def on_ground(self, limb: str) -> bool:
-        return self.pose[_j(limb, "upper_arm")] <= STANCE["upper_arm"] + 1e-6
-
-    def reposition(self, limb: str, shoulder: float) -> None:
-        """Lift ``limb``, turn its shoulder to ``shoulder``, put it down in stance; with
-        ``balance.sway``, the body first moves into the triangle of the other three feet
-        and comes back once the limb is down again."""
-        if self.at_stance(limb) and abs(self.pose[_j(limb, "shoulder")] - shoulder) <= _STILL:
-            return
-        offset = self.sway_offset(limb, shoulder) if self.on_ground(limb) else (0.0, 0.0)
-        standing = [l for l in LIMBS if l != limb and self.on_ground(l)]
-        restore = {l: _limb_goals(l, limb_angles(self.pose, l)) for l in standing}
-        if offset != (0.0, 0.0):
-            self.shift_body(standing + [limb], offset, f"sway from {limb}")
-        self.move(self.lifted(limb), f"lift {limb}")
-        self.move({_j(limb, "shoulder"): shoulder}, f"turn {limb}")
-        down = {_j(limb, "shoulder"): shoulder, _j(limb, "upper_arm"): STANCE["upper_arm"],
-                _j(limb, "forearm"): STANCE["forearm"]}
-        if offset == (0.0, 0.0):
-            self.move(down, f"put down {limb}")
-            return
-        # Put the foot where the stance would, seen from the body once it is back.
-        nominal = forward_kinematics(limb, (shoulder, STANCE["upper_arm"], STANCE["forearm"]),
-                                     self.config.geometry)
-        shifted = (nominal[0] - offset[0], nominal[1] - offset[1], nominal[2])
-        self.move(self._ik(limb, shifted), f"put down {limb}")
-        self.shift_body(standing + [limb], (-offset[0], -offset[1]), f"sway back from {limb}",
-                        end={**restore, limb: down})
-
-    def sway_offset(self, limb: str, shoulder: float) -> tuple[float, float]:
-        """How far to move the body (body frame, m) so that its centre is balance.sway
-        inside the triangle of the three feet other than ``limb``'s (no move if it is
-        already). The move is across the neighbours' edge, plus the smallest move along
-        it that keeps every standing limb, and ``limb`` put down at ``shoulder``, within
-        the joint limits; if none does, the largest part of it that does."""
-        sway = self.config["balance.sway"]
-        if sway <= 0.0:
-            return (0.0, 0.0)
-        i = LIMBS.index(limb)
-        neighbours = (LIMBS[i - 1], LIMBS[(i + 1) % len(LIMBS)])
-        opposite = LIMBS[(i + 2) % len(LIMBS)]
-        geometry = self.config.geometry
-        feet = {l: forward_kinematics(l, limb_angles(self.pose, l), geometry) for l in LIMBS}
-        a, b, c = (feet[l] for l in (*neighbours, opposite))
-        ex, ey = b.x - a.x, b.y - a.y
-        length = math.hypot(ex, ey)
-        ex, ey = ex / length, ey / length
-        nx, ny = -ey, ex  # the edge's normal, pointing at the opposite foot
-        if nx * (c.x - a.x) + ny * (c.y - a.y) < 0:
-            nx, ny = -nx, -ny
-        need = sway - (nx * -a.x + ny * -a.y)
-        if need <= 0.0:
-            return (0.0, 0.0)
-        nominal = forward_kinematics(limb, (shoulder, STANCE["upper_arm"], STANCE["forearm"]),
-                                     geometry)
-        targets = [(l, feet[l]) for l in LIMBS if self.on_ground(l)] + [(limb, nominal)]
-        for fraction in SWAY_FRACTIONS:
-            for along in SWAY_ALONG_M:
-                offset = (fraction * need * nx + along * ex, fraction * need * ny + along * ey)
-                try:
-                    for l, p in targets:
-                        inverse_kinematics(l, (p.x - offset[0], p.y - offset[1], p.z), geometry,
-                                           self.config.limits, near=limb_angles(self.pose, l))
-                except IKError:
-                    continue
-                return offset
-        return (0.0, 0.0)  # the standing limbs are at their limits: lift as the paper does
-
-    def _ik(self, limb: str, target) -> dict[str, float]:
-        try:
-            angles = inverse_kinematics(limb, target, self.config.geometry, self.config.limits,
-                                        near=limb_angles(self.pose, limb))
-        except IKError as exc:
-            raise PlanError(f"cannot sway the body: {exc}") from None
-        return _limb_goals(limb, angles)
-
-    def shift_body(self, limbs: list[str], offset: tuple[float, float], label: str,
-                   end: Mapping[str, Mapping[str, float]] | None = None) -> None:
-        """Move the body by ``offset`` (body frame at the start, m) over the feet of
-        ``limbs``, which stay where they are on the floor (a straight line, by IK)."""
-        geometry = self.config.geometry
-        feet = {l: forward_kinematics(l, limb_angles(self.pose, l), geometry) for l in limbs}
-        start = {l: limb_angles(self.pose, l) for l in limbs}
-
-        def at(s: float) -> dict[str, float]:
-            changes = {}
-            for l, p in feet.items():
-                target = (p.x - s * offset[0], p.y - s * offset[1], p.z)
-                angles = inverse_kinematics(l, target, geometry, None, near=start[l])
-                changes.update(_limb_goals(l, angles))
-            return changes
-
-        final = {}
-        for l, p in feet.items():
-            final.update(self._ik(l, (p.x - offset[0], p.y - offset[1], p.z)))
-        for l, exact in (end or {}).items():
-            final.update(exact)  # the pose the move is meant to end in, not its IK round-off
-        self.curve(final, lambda s: final if s >= 1.0 else at(s), label,
-                   time_factor=self.config["balance.sway_time_factor"])
-
-
-    def all_to_stance(self, order: tuple[str, ...] = LIMBS) -> None:
-        """Every limb back to stance one at a time; a limb already off the ground first."""
-        off_ground = [l for l in order if self.pose[_j(l, "upper_arm")] > STANCE["upper_arm"] + 1e-6]
-        for limb in off_ground + [l for l in order if l not in off_ground]:
-            self.reposition(limb, 0.0)
-
-    def trajectory(self, name: str, duration: float, min_duration: float = 0.0) -> Trajectory:
-        return timed(name, self.start, self.paths, duration, self.config["max_joint_speed"],
-                     self.config.limits, min_duration)
-
-
-def compensation(config: GaitConfig, shoulder: float) -> float:
-    """xi for a supporting shoulder at ``shoulder`` during the sweep (config's formula)."""
-    geometry = config.geometry
-    extreme = config["step.sweep_angle"]
-    formula = config["step.xi_formula"]
-    if formula == "straight":
-        return straight_line_compensation(shoulder, extreme, THETA1_INIT, geometry.upper_arm,
-                                          geometry.shoulder_link)
-    link = geometry.shoulder_link if formula == "corrected" else 0.0
-    return lift_compensation(theta_tilde(shoulder, extreme), THETA1_INIT, geometry.upper_arm, link)
-
 
 def plan_step(config: GaitConfig, word: str, start: Mapping[str, float]) -> Trajectory:
-    leading = STEP_LEADING_LIMB[word]
-    trailing = OPPOSITE_LIMB[leading]
-    side = [l for l in LIMBS if l not in (leading, trailing)]
-    extreme = config["step.sweep_angle"]
-    b = _Builder(config, start)
-    b.all_to_stance()  # a no-op from the stance every locomotion primitive ends in
-    for limb in side:
-        b.reposition(limb, toward(limb, leading) * extreme)
-    raise_by = config["step.lead_lift"]
-    lift_ends = {}
-    for limb in (leading, trailing):
-        lift_ends[_j(limb, "upper_arm")] = STANCE["upper_arm"] + raise_by
-        lift_ends[_j(limb, "forearm")] = STANCE["forearm"] - raise_by
-    b.move(lift_ends, f"raise {leading} and {trailing}")
-    signs = {limb: toward(limb, leading) for limb in side}
-    try:
-        for s in (0.0, 0.5, 1.0):
-            compensation(config, extreme * (1 - 2 * s))
-    except ValueError as exc:
-        raise PlanError(f"sweep impossible with this geometry: {exc}") from None
-
-    def sweep(s: float) -> dict[str, float]:
-        shoulder = extreme * (1.0 - 2.0 * s)
-        xi = compensation(config, shoulder)
-        changes = {}
-        for limb in side:
-            changes[_j(limb, "shoulder")] = signs[limb] * shoulder
-            changes[_j(limb, "upper_arm")] = STANCE["upper_arm"] - xi
-            changes[_j(limb, "forearm")] = STANCE["forearm"] + xi
-        return changes
-
-    b.curve(sweep(1.0), sweep, "sweep", time_factor=config["step.sweep_time_factor"])
-    b.move({_j(limb, k): STANCE[k] for limb in (leading, trailing) for k in ("upper_arm", "forearm")},
-           f"lower {leading} and {trailing}")
-    for limb in side:
-        b.reposition(limb, 0.0)
-    return b.trajectory(word, config.duration("step"))
+    """A step of the configured gait type from ``start``."""
+    return STEP_PLANNERS[config.gait_type](config, word, start)
 
 
 def plan_rotation(config: GaitConfig, word: str, start: Mapping[str, float]) -> Trajectory:
     """rotate_left turns the body counter-clockwise: the shoulders turn clockwise with the
     feet on the ground, then each limb steps back to stance."""
     angle = config["rotation.angle"] * (-1.0 if word == "rotate_left" else 1.0)
-    b = _Builder(config, start)
+    b = Builder(config, start)
     b.all_to_stance()
-    b.move({_j(limb, "shoulder"): angle for limb in LIMBS}, "turn all shoulders")
+    b.move({j(limb, "shoulder"): angle for limb in LIMBS}, "turn all shoulders")
     # The limbs come back in the turn's own sense, so that both turns are mirror images.
-    b.all_to_stance(LIMBS if angle > 0 else MIRRORED_LIMBS)
+    b.all_to_stance(b.return_order if angle > 0 else _mirrored(b.return_order))
     return b.trajectory(word, config.duration("rotation"))
+
+
+def _mirrored(order: tuple[str, ...]) -> tuple[str, ...]:
+    """The same order seen in a mirror through the front-back axis (left and right swap)."""
+    swap = {"left": "right", "right": "left"}
+    return tuple(swap.get(limb, limb) for limb in order)
 
 
 def plan_to_stance(config: GaitConfig, word: str, start: Mapping[str, float]) -> Trajectory:
     """From any pose (a rotation stopped half-way) safely back to stance."""
-    b = _Builder(config, start)
+    b = Builder(config, start)
     b.all_to_stance()
     return b.trajectory(word, config.duration("cancel_rotation"))
 
@@ -280,28 +64,28 @@ def manipulation_pose(config: GaitConfig, start: Mapping[str, float]) -> dict[st
     pose = dict(start)
     for limb in LIMBS:
         for kind in STANCE:
-            pose[_j(limb, kind)] = STANCE[kind]
+            pose[j(limb, kind)] = STANCE[kind]
     for limb in ("left", "right"):
-        pose[_j(limb, "shoulder")] = toward(limb, MANIPULATOR_LIMB) * config["manipulation.side_angle"]
-    pose[_j(MANIPULATOR_LIMB, "upper_arm")] = config["manipulation.upper_arm"]
-    pose[_j(MANIPULATOR_LIMB, "forearm")] = config["manipulation.forearm"]
+        pose[j(limb, "shoulder")] = toward(limb, MANIPULATOR_LIMB) * config["manipulation.side_angle"]
+    pose[j(MANIPULATOR_LIMB, "upper_arm")] = config["manipulation.upper_arm"]
+    pose[j(MANIPULATOR_LIMB, "forearm")] = config["manipulation.forearm"]
     return pose
 
 
 def plan_to_manipulation(config: GaitConfig, start: Mapping[str, float]) -> Trajectory:
     target = manipulation_pose(config, start)
-    b = _Builder(config, start)
+    b = Builder(config, start)
     b.all_to_stance()
     for limb in ("right", "left"):
-        b.reposition(limb, target[_j(limb, "shoulder")])
+        b.reposition(limb, target[j(limb, "shoulder")])
     b.move(b.lifted(MANIPULATOR_LIMB), f"lift {MANIPULATOR_LIMB}")
-    b.move({_j(MANIPULATOR_LIMB, k): target[_j(MANIPULATOR_LIMB, k)] for k in STANCE},
+    b.move({j(MANIPULATOR_LIMB, k): target[j(MANIPULATOR_LIMB, k)] for k in STANCE},
            f"raise {MANIPULATOR_LIMB}")
     return b.trajectory("switch_mode", config.duration("switch_mode"))
 
 
 def plan_to_locomotion(config: GaitConfig, start: Mapping[str, float]) -> Trajectory:
-    b = _Builder(config, start)
+    b = Builder(config, start)
     b.all_to_stance(order=(MANIPULATOR_LIMB, "left", "right", "back"))
     return b.trajectory("switch_mode", config.duration("switch_mode"))
 
@@ -317,14 +101,14 @@ def plan_arm(config: GaitConfig, word: str, start: Mapping[str, float]) -> Traje
         goal = inverse_kinematics(MANIPULATOR_LIMB, target, geometry, config.limits, near=current)
     except IKError as exc:
         raise PlanError(str(exc)) from None
-    b = _Builder(config, start)
-    b.move(_limb_goals(MANIPULATOR_LIMB, goal), word)
+    b = Builder(config, start)
+    b.move(limb_goals(MANIPULATOR_LIMB, goal), word)
     return b.trajectory(word, config.duration("arm"))
 
 
 def plan_gripper(config: GaitConfig, word: str, start: Mapping[str, float]) -> Trajectory:
     angle = config["gripper.open"] if word == "gripper_open" else config["gripper.closed"]
-    b = _Builder(config, start)
-    b.move({_j(MANIPULATOR_LIMB, "gripper"): angle}, word)
+    b = Builder(config, start)
+    b.move({j(MANIPULATOR_LIMB, "gripper"): angle}, word)
     return b.trajectory(word, config.duration("gripper"))
 

@@ -15,7 +15,7 @@ Vector = tuple[float, ...]
 #: Peak of d/du (3u^2 - 2u^3): a segment's fastest joint runs 1.5 x its mean speed.
 SMOOTHSTEP_PEAK = 1.5
 #: Samples per curved segment for its limit check and its path-speed estimate.
-CURVE_SAMPLES = 64
+CURVE_SAMPLES = 256
 #: Margin on the path speed of curved segments estimated from samples.
 CURVE_SPEED_MARGIN = 1.02
 
@@ -46,6 +46,9 @@ class Path:
     label: str = ""
     #: Multiplies the path's share of its trajectory's time (timed()).
     time_factor: float = 1.0
+    #: A path that must take this long (s), unless the servos' speed needs longer; the
+    #: other paths share what is left of the trajectory's duration.
+    fixed_time: float | None = None
 
     def at(self, s: float) -> Vector:
         if self.curve is not None:
@@ -61,14 +64,16 @@ class Path:
     def _curve_points(self) -> list[Vector]:
         return [self.curve(i / CURVE_SAMPLES) for i in range(CURVE_SAMPLES + 1)]
 
-    def path_speed(self) -> float:
-        """max |dq/ds| over joints and s (exact for a line, sampled for a curve)."""
+    def path_speed(self, speed_limits: Sequence[float] | None = None) -> float:
+        """max |dq/ds| over joints and s (exact for a line, sampled for a curve); with
+        ``speed_limits`` (rad/s per joint), each joint's |dq/ds| divided by its limit."""
+        scale = [1.0] * len(self.start) if speed_limits is None else [1.0 / v for v in speed_limits]
         if self.curve is None:
-            return max(abs(b - a) for a, b in zip(self.start, self.end))
+            return max(abs(b - a) * k for a, b, k in zip(self.start, self.end, scale))
         points = self._curve_points
         peak = 0.0
         for p, q in zip(points, points[1:]):
-            peak = max(peak, max(abs(b - a) for a, b in zip(p, q)) * CURVE_SAMPLES)
+            peak = max(peak, max(abs(b - a) * k for a, b, k in zip(p, q, scale)) * CURVE_SAMPLES)
         return peak * CURVE_SPEED_MARGIN
 
     def check(self, limits: JointLimits) -> None:
@@ -92,6 +97,9 @@ class Trajectory:
     paths: tuple[Path, ...]
     durations: tuple[float, ...]
     start: Vector
+    #: The duration the primitive was asked to take; ``duration`` is longer when the
+    #: servos' speed does not allow it (see :attr:`stretched`).
+    requested: float = 0.0
 
     def __post_init__(self):
         ends, total = [], 0.0
@@ -103,6 +111,11 @@ class Trajectory:
     @property
     def duration(self) -> float:
         return self._ends[-1] if self._ends else 0.0
+
+    @property
+    def stretched(self) -> bool:
+        """True when the servos' speed made this primitive longer than it was asked to be."""
+        return self.duration > self.requested + 1e-9
 
     @property
     def end(self) -> Vector:
@@ -141,10 +154,14 @@ class PlanError(ValueError):
 
 
 def timed(name: str, start: Vector, paths: Sequence[Path], duration: float,
-          max_speed: float, limits: JointLimits, min_duration: float = 0.0) -> Trajectory:
-    """Share ``duration`` among ``paths`` in proportion to their path speed (times each
-    path's time_factor), so every segment peaks at the same joint speed; stretch the whole if that peak would exceed
-    ``max_speed``. Raises PlanError if any path leaves ``limits``."""
+          speed_limits: Sequence[float], limits: JointLimits, min_duration: float = 0.0) -> Trajectory:
+    """Share ``duration`` among ``paths`` in proportion to their path speed relative to
+    each joint's speed limit (times each path's time_factor), so that every segment peaks
+    at the same share of its servos' speed; stretch the whole if that peak would exceed
+    ``speed_limits`` (rad/s per joint, JOINT_NAMES order). A path with a ``fixed_time``
+    takes that long (or what its servos need); with ``duration`` 0 the other paths go as
+    fast as the servos allow, which is not a stretch. Raises PlanError if any path leaves
+    ``limits``."""
     moving = [p for p in paths if not p.is_still()]
     for path in moving:
         try:
@@ -153,9 +170,21 @@ def timed(name: str, start: Vector, paths: Sequence[Path], duration: float,
             where = f" ({path.label})" if path.label else ""
             raise PlanError(f"out of limits{where}: {exc}") from None
     if not moving:
-        return Trajectory(name, (), (), start)
-    weights = [max(p.path_speed(), 1e-9) * p.time_factor for p in moving]
-    total_weight = sum(weights)
-    needed = SMOOTHSTEP_PEAK * total_weight / (max_speed * min(p.time_factor for p in moving))
-    total = max(duration, needed, min_duration)
-    return Trajectory(name, tuple(moving), tuple(total * w / total_weight for w in weights), start)
+        return Trajectory(name, (), (), start, requested=duration)
+    requested = max(duration, min_duration)
+    fixed = {i: max(p.fixed_time, SMOOTHSTEP_PEAK * p.path_speed(speed_limits))
+             for i, p in enumerate(moving) if p.fixed_time is not None}
+    asked_fixed = sum(moving[i].fixed_time for i in fixed)
+    shared = [p for i, p in enumerate(moving) if i not in fixed]
+    times: dict[int, float] = dict(fixed)
+    if shared:
+        weights = [max(p.path_speed(speed_limits), 1e-9) * p.time_factor for p in shared]
+        total_weight = sum(weights)
+        needed = SMOOTHSTEP_PEAK * total_weight / min(p.time_factor for p in shared)
+        if requested <= 0.0:  # no duration asked: the shared paths go as fast as the servos allow
+            requested = asked_fixed + needed
+        total = max(requested - sum(fixed.values()), needed)
+        rest = iter(total * w / total_weight for w in weights)
+        times.update({i: next(rest) for i in range(len(moving)) if i not in fixed})
+    return Trajectory(name, tuple(moving), tuple(times[i] for i in range(len(moving))), start,
+                      requested=requested)

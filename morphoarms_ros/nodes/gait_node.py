@@ -25,7 +25,7 @@ from rclpy.task import Future
 from sensor_msgs.msg import JointState
 
 from firmware_bridge.joints import JOINT_KINDS, JOINT_NAMES
-from firmware_bridge.params import JOINT_LIMIT_PARAMS
+from firmware_bridge.params import JOINT_LIMIT_PARAMS, SERVO_SPEED_PARAMS
 from morphoarms_ros import topics
 from morphoarms_ros.body_sim import BodyPose
 from morphoarms_ros.gait import GAIT_PARAMETERS, GaitConfig, GaitEngine
@@ -35,7 +35,7 @@ from morphoarms_ros.nodes.diagnostics import diagnostic_array
 from morphoarms_ros.ros_params import declare_parameters, on_parameters_changed
 from morphoarms_ros.vocabulary import ROTATE_COMMANDS, Mode
 
-PARAMETERS = GAIT_PARAMETERS + JOINT_LIMIT_PARAMS
+PARAMETERS = GAIT_PARAMETERS + JOINT_LIMIT_PARAMS + SERVO_SPEED_PARAMS
 #: Parameters that need new timers or a new simulator: changed only by a restart.
 _RESTART_ONLY = {"control_rate", "status_rate", "geometry.body_radius", "geometry.shoulder_link",
                  "geometry.upper_arm", "geometry.forearm", "body_sim.contact_tolerance",
@@ -74,8 +74,10 @@ class GaitNode(Node):
         self.create_timer(self.loop.status_period, self._periodic_status)
         self._publish(self._now(), self.loop.start(self._now()))
         self.get_logger().info(
-            f"gait: {self.engine.mode.label} mode, control {self._params['control_rate']:.0f} Hz, "
-            f"xi formula {config['step.xi_formula']}, time scale {config['time_scale']:g}")
+            f"gait: {config.gait_type} gait, {self.engine.mode.label} mode, control "
+            f"{self._params['control_rate']:.0f} Hz, xi formula {config['step.xi_formula']}, "
+            f"time scale {config['time_scale']:g}, joint speed limits "
+            + ", ".join(f"{k} {v:.2f}" for k, v in config.speed_limits.items()) + " rad/s")
 
     # -- time -------------------------------------------------------------------------
     def _now(self) -> float:
@@ -172,9 +174,14 @@ class GaitNode(Node):
             config = GaitConfig.from_params(params)
         except ValueError as exc:
             return str(exc)
+        old_type = self.engine.config.gait_type
         reason = self.engine.reconfigure(config, self._now())
         if reason is None:
             self._params = params
+            if config.gait_type != old_type:
+                self.get_logger().info(f"gait type {old_type} -> {config.gait_type}"
+                                       + (", returning to stance first" if self.engine.busy(self._now())
+                                          else ""))
         return reason
 
     # -- outputs ----------------------------------------------------------------------
@@ -198,6 +205,11 @@ class GaitNode(Node):
             self._publish_joints(t, outputs.joints, outputs.body)
         for event in outputs.events:
             if event.kind == "started":
+                active = self.engine.active_trajectory()
+                if active is not None and active[0].stretched:
+                    self.get_logger().info(
+                        f"{event.primitive} takes {active[0].duration:.2f} s instead of "
+                        f"{active[0].requested:.2f} s: the servos' configured speed")
                 continue
             entry = self._goals.pop((event.primitive, event.t_start), None)
             if entry is not None and not entry[1].done():
@@ -223,7 +235,7 @@ class GaitNode(Node):
         message = f"{status.mode.label}, {'running ' + status.active_primitive if status.busy else 'idle'}"
         if status.last_command and not status.last_accepted:
             message += f"; last command {status.last_command} rejected: {status.last_reason}"
-        values = {"mode": status.mode.label, "busy": status.busy,
+        values = {"gait_type": status.gait_type, "mode": status.mode.label, "busy": status.busy,
                   "commands_accepted": status.commands_accepted,
                   "commands_rejected": status.commands_rejected,
                   "late_ticks": self.late_ticks}
@@ -233,6 +245,8 @@ class GaitNode(Node):
     def _publish_status(self, t: float, status) -> None:
         msg = GaitStatus(mode=int(status.mode), busy=status.busy,
                          active_primitive=status.active_primitive, progress=float(status.progress),
+                         duration=float(status.duration), stretched=bool(status.stretched),
+                         gait_type=status.gait_type,
                          last_command=status.last_command, last_accepted=status.last_accepted,
                          last_reason=status.last_reason,
                          commands_accepted=status.commands_accepted,

@@ -6,7 +6,6 @@ from pathlib import Path
 from typing import Iterable
 
 from morphoarms_ros import topics
-from morphoarms_ros.gait.config import PAPER_GAIT
 from morphoarms_ros.session.bags import BagWriter, default_qos, session_typestore
 
 #: A plausible wall-clock epoch for the first sample (2023-11-14).
@@ -78,9 +77,8 @@ SHORT_SESSION = [
     (5.5, "right", "step_left"), (9.0, "left", "switch_mode"),
     (13.5, "left", "gripper_open"), (15.5, "left", "switch_mode"),
 ]
-#: The paper's gait (PAPER_GAIT), so that the short session's timing stays that of the
-#: paper's primitives.
-SHORT_SESSION_PARAMS = {"time_scale": 0.25, **PAPER_GAIT}
+#: The paper's gait and durations (the defaults), four times faster.
+SHORT_SESSION_PARAMS = {"time_scale": 0.25}
 
 
 #: One round of the paper's task at the default gait's durations: (hand, command, mode).
