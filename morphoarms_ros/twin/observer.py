@@ -21,6 +21,14 @@ SAMPLE_PERIOD = 0.02
 SATURATED = 0.999
 #: Listener periods of servo torques logged before they are reduced into the peaks.
 TORQUE_BLOCK = 256
+#: A primitive's displacement is read once the body has settled after its planned end:
+#: the first sample at which the body moved less than SETTLED_M and turned less than
+#: SETTLED_RAD over the last SETTLE_WINDOW_S, or at the next primitive's start, or
+#: SETTLE_MAX_S after the end, whichever comes first (docs/twin.md, "When a step is read").
+SETTLE_WINDOW_S = 0.1
+SETTLED_M = 0.0005
+SETTLED_RAD = math.radians(0.05)
+SETTLE_MAX_S = 2.0
 
 
 def _half_hull(pts) -> list[tuple[float, float]]:
@@ -228,10 +236,28 @@ class PhysicsObserver:
                 hi = mid
         return max(0, lo - 1)
 
-    def primitive_summary(self, name: str, t_start: float, t_end: float) -> dict:
+    def settled_index(self, t_end: float, t_next: float | None = None) -> int:
+        """The sample a primitive that ended at ``t_end`` is read at (SETTLE_* above)."""
+        window = max(1, round(SETTLE_WINDOW_S / self.sample_period))
+        limit = t_end + SETTLE_MAX_S if t_next is None else min(t_next, t_end + SETTLE_MAX_S)
+        k = self._index(t_end)
+        last = len(self.samples) - 1
+        while k < last and self.samples[k + 1][0] <= limit + 1e-9:
+            if k >= window:
+                a, b = self.samples[k - window], self.samples[k]
+                if (math.hypot(b[1] - a[1], b[2] - a[2]) < SETTLED_M
+                        and abs(math.atan2(math.sin(b[3] - a[3]), math.cos(b[3] - a[3]))) < SETTLED_RAD):
+                    return k
+            k += 1
+        return k
+
+    def primitive_summary(self, name: str, t_start: float, t_end: float,
+                          t_next: float | None = None) -> dict:
+        """One primitive's figures, its displacement read from ``t_start`` to the moment
+        the body settled after ``t_end`` (at the latest ``t_next``, the next start)."""
         if len(self._times) != len(self.samples):
             self._times = [s[0] for s in self.samples]
-        i, j = self._index(t_start), self._index(t_end)
+        i, j = self._index(t_start), self.settled_index(t_end, t_next)
         a, b = self.samples[i], self.samples[j]
         rows = self.samples[i + 1:j + 1]
         margins = [r[4] for r in self.samples[i:j + 1] if not math.isinf(r[4])]
@@ -241,6 +267,7 @@ class PhysicsObserver:
             kind = joint.split("_", 1)[1]
             by_kind[kind] = max(by_kind.get(kind, 0.0), float(value))
         return {"name": name, "t_start": round(t_start, 4), "t_end": round(t_end, 4),
+                "t_read": round(b[0], 4),
                 **{k: round(v, 5) for k, v in body_frame_displacement(a[1:4], b[1:4]).items()},
                 "slip_m": round(sum(r[5] for r in rows), 5),
                 "min_stability_margin_m": round(min(margins), 5) if margins else None,
@@ -255,7 +282,8 @@ class PhysicsObserver:
         return None
 
     def report(self, primitives=()) -> dict:
-        """The ``physics`` section: ``primitives`` is [(name, t_start, t_end)]."""
+        """The ``physics`` section: ``primitives`` is [(name, t_start, t_end)], in order."""
+        primitives = list(primitives)
         twin = self.twin
         self._sample(twin)
         body = twin.body()
@@ -265,7 +293,8 @@ class PhysicsObserver:
             "tipped_over": self.tipped_at is not None,
             "tipped_at": None if self.tipped_at is None else round(self.tipped_at, 4),
             "tipped_during": self.tipped_during(primitives),
-            "primitives": [self.primitive_summary(*p) for p in primitives],
+            "primitives": [self.primitive_summary(*p, t_next=following[1] if following else None)
+                           for p, following in zip(primitives, [*primitives[1:], None])],
             "peak_torque_ratio": dict(zip(JOINT_NAMES, (round(float(v), 4) for v in self.peak))),
             "saturated_s": {n: round(float(s) * LISTENER_PERIOD, 3)
                             for n, s in zip(JOINT_NAMES, self.saturated_steps) if s},
