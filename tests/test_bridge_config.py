@@ -5,18 +5,22 @@ import pytest
 
 from firmware_bridge.joints import DEFAULT_LIMITS
 from firmware_bridge.link import PARAMETERS, BridgeConfig, default_params
+from firmware_bridge.params import SERVO_SPEED_PARAMS
 from morphoarms_ros.config import load_node_params
 
 
 def test_yaml_keys_are_declared_and_values_are_the_defaults():
     params = load_node_params("bridge.yaml", "serial_bridge_node")
-    defaults = default_params()
+    shared_names = {spec.name for spec in SERVO_SPEED_PARAMS}  # robot.yaml, with the gait's
+    defaults = {k: v for k, v in default_params().items() if k not in shared_names}
     robot = {k for k in params if k.startswith("joint_limits.")}
     own = {k: v for k, v in params.items() if k not in robot}
     assert set(own) == set(defaults)
     for name, value in own.items():
         assert value == defaults[name], name
     shared = load_node_params("robot.yaml", "serial_bridge_node")
+    for name in shared_names:
+        assert shared[name] == default_params()[name], name
     for kind, (lo, hi) in DEFAULT_LIMITS.items():
         assert shared[f"joint_limits.{kind}"] == pytest.approx([lo, hi])
 

@@ -23,7 +23,12 @@ def test_json_lines_are_the_cores_trajectory(capsys):
     assert len(lines) == round(step * 20) + 1
     assert all(list(line["joints"]) == list(JOINT_NAMES) for line in lines)
     assert lines[0]["joints"] == pytest.approx(stance_pose())
-    assert lines[-1]["joints"] == pytest.approx(stance_pose())
+    # The paper's step ends with the side limbs (front and back for step_right) swept back.
+    swept = stance_pose()
+    swept["front_shoulder"], swept["back_shoulder"] = lines[-1]["joints"]["front_shoulder"], \
+        lines[-1]["joints"]["back_shoulder"]
+    assert lines[-1]["joints"] == pytest.approx(swept)
+    assert abs(swept["front_shoulder"]) == pytest.approx(GaitConfig.from_files()["step.sweep_angle"])
     engine = GaitEngine(GaitConfig.from_files())
     engine.command("step_right", 0.0)
     for line in lines:

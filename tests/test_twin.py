@@ -247,8 +247,9 @@ def test_the_wire_moves_the_twin_in_both_profiles(profile):
     report = wired.report()
     (step,) = report["primitives"]
     duration = wired.pipeline.gait_config["duration.step"]
-    assert step["name"] == "step_forward" and step["t_end"] - step["t_start"] == pytest.approx(duration)
-    # The balanced step walks: most of the kinematic 0.23 m forward, little aside, no tip.
+    # The primitive's end is seen on the control tick after it (20 ms).
+    assert step["name"] == "step_forward" and step["t_end"] - step["t_start"] == pytest.approx(duration, abs=0.021)
+    # The paper's step walks: most of the kinematic 0.23 m forward, little aside, no tip.
     assert step["dx"] > 0.15 and abs(step["dy"]) < 0.05 and not report["tipped_over"]
     assert wired.servos.present().shape == (16,)
     assert report["final_body_pose"]["z"] > 0.3
