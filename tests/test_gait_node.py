@@ -22,13 +22,25 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from firmware_bridge.joints import JOINT_NAMES, stance_pose  # noqa: E402
 from morphoarms_ros import topics  # noqa: E402
 from morphoarms_ros.gait import GaitConfig, GaitEngine  # noqa: E402
+from morphoarms_ros.vocabulary import Mode  # noqa: E402
+from morphoarms_ros.config import load_node_params  # noqa: E402
 from morphoarms_ros.nodes.gait_node import PARAMETERS, GaitNode  # noqa: E402
 
 from helpers import spinning, wait_for  # noqa: E402
 
 pytestmark = pytest.mark.ros
 TIME_SCALE = 0.2
-MAX_SPEED = 20.0  # fast enough for the scaled durations
+#: Moving Speed 0: every servo at its maximum, as near the scaled durations as they can go.
+SERVO_SPEEDS = {"mx_speed": 0, "ax_speed": 0}
+REFERENCE = GaitConfig.from_params({**load_node_params("robot.yaml", "gait_node"),
+                                    **load_node_params("gait.yaml", "gait_node"),
+                                    "time_scale": TIME_SCALE, **SERVO_SPEEDS})
+
+
+def planned(word: str, mode=Mode.LOCOMOTION) -> float:
+    """How long ``word`` takes from the resting pose of ``mode`` on the node's settings."""
+    engine = GaitEngine(REFERENCE, mode)
+    return engine.plan(word, mode, engine.sample(0.0))[0].duration
 
 
 class Probe:
@@ -97,7 +109,7 @@ class Probe:
 @pytest.fixture
 def running(ros_context):
     overrides = [Parameter("use_sim_time", value=True), Parameter("time_scale", value=TIME_SCALE),
-                 Parameter("max_joint_speed", value=MAX_SPEED)]
+                 *(Parameter(name, value=value) for name, value in SERVO_SPEEDS.items())]
     gait = GaitNode(context=ros_context, parameter_overrides=overrides)
     probe = Probe(ros_context)
     with spinning(ros_context, gait, probe.node):
@@ -122,7 +134,7 @@ def test_a_step_command_gives_the_full_trajectory_on_sim_time(running):
     probe.command("rotate_left")  # busy: rejected, not queued
     assert wait_for(lambda: probe.last_status().last_command == "rotate_left")
     assert probe.last_status().last_reason == "busy" and not probe.last_status().last_accepted
-    step_s = GaitConfig.from_files()["duration.step"] * TIME_SCALE
+    step_s = planned("step_forward")
     assert probe.tick_until(lambda: not probe.last_status().busy, step_s + 1.0, lockstep=True)
     final = probe.last_status()
     assert final.commands_accepted == 1 and final.commands_rejected == 1
@@ -130,8 +142,7 @@ def test_a_step_command_gives_the_full_trajectory_on_sim_time(running):
     with probe.lock:
         joints = list(probe.joints)
     # Every message names all 16 joints and equals what the pure core gives at its stamp.
-    reference = GaitEngine(GaitConfig.from_files().with_changes(time_scale=TIME_SCALE,
-                                                                 max_joint_speed=MAX_SPEED))
+    reference = GaitEngine(REFERENCE)
     reference.command("step_forward", t_start)
     duration = reference.active_trajectory()[0].duration
     moving = [t for t, _ in joints if t_start <= t <= t_start + duration]
@@ -140,7 +151,7 @@ def test_a_step_command_gives_the_full_trajectory_on_sim_time(running):
         assert list(pose) == list(JOINT_NAMES)
         assert pose == pytest.approx(reference.sample(t), abs=1e-7)
     assert max(abs(p["left_shoulder"]) for _, p in joints) == pytest.approx(0.5236, abs=0.01)
-    assert joints[-1][1] == pytest.approx(stance_pose())
+    assert joints[-1][1] == pytest.approx(reference.sample(t_start + duration))  # swept back
     assert probe.poses and probe.poses[-1].pose.position.x == pytest.approx(0.23, abs=0.01)
     assert probe.poses[-1].header.frame_id == "odom"
     # Idle: no longer at the control rate (1 Hz).
@@ -179,7 +190,7 @@ def test_set_mode_and_execute_action(running):
     assert response.success and response.mode == GaitStatus.TRANSITION
     assert wait_for(lambda: probe.last_status().mode == GaitStatus.TRANSITION)
     assert probe.tick_until(lambda: probe.last_status().mode == GaitStatus.MANIPULATION,
-                            15.0 * TIME_SCALE + 1.0)
+                            planned("switch_mode") + 1.0)
 
     assert probe.execute.wait_for_server(timeout_sec=5)
     feedback = []
@@ -215,7 +226,7 @@ def test_cancelling_a_rotation_goal_runs_cancel_rotation(running):
     result = _wait_future(probe, goal.get_result_async(), seconds=15).result
     assert result.accepted and not result.finished and "cancel" in result.reason
     assert wait_for(lambda: probe.last_status().active_primitive == "cancel_rotation")
-    assert probe.tick_until(lambda: not probe.last_status().busy, 6.0 * TIME_SCALE + 1.0)
+    assert probe.tick_until(lambda: not probe.last_status().busy, planned("rotate_right") + 1.0)
     assert gait.engine.sample(probe.now) == pytest.approx(stance_pose())
 
 
@@ -233,3 +244,25 @@ def test_node_parameters_are_declared_with_ranges_and_refused_while_busy(running
     refused = gait.set_parameters([Parameter("time_scale", value=0.3)])[0]
     assert not refused.successful and "while a primitive runs" in refused.reason
     assert not gait.set_parameters([Parameter("control_rate", value=20.0)])[0].successful
+
+
+def test_the_gait_type_switches_at_run_time_after_a_return_to_stance(running):
+    gait, probe = running
+    assert probe.last_status().gait_type == "paper"
+    probe.command("step_forward")
+    assert wait_for(lambda: probe.last_status().busy)
+    refused = gait.set_parameters([Parameter("gait.type", value="balanced")])[0]
+    assert not refused.successful and "while a primitive runs" in refused.reason
+    assert probe.tick_until(lambda: not probe.last_status().busy, planned("step_forward") + 1.0,
+                            lockstep=True)
+    swept = gait.engine.sample(probe.now)
+    assert swept != pytest.approx(stance_pose())  # the paper's step ends swept back
+    assert gait.set_parameters([Parameter("gait.type", value="balanced")])[0].successful
+    assert probe.tick_until(lambda: probe.last_status().gait_type == "balanced"
+                            and probe.last_status().active_primitive == "to_stance", 0.5)
+    assert probe.tick_until(lambda: not probe.last_status().busy, 10.0, lockstep=True)
+    assert gait.engine.sample(probe.now) == pytest.approx(stance_pose())
+    assert not gait.set_parameters([Parameter("gait.type", value="crawl")])[0].successful
+    probe.command("step_left")
+    assert probe.tick_until(lambda: probe.last_status().active_primitive == "step_left", 0.5)
+    assert probe.last_status().duration > planned("step_left")  # the balanced step is slower

@@ -51,7 +51,7 @@ def _post(url: str, body: dict, headers: dict | None = None) -> tuple[int, dict]
 def robot(ros_context):
     """The real gait, gesture and bridge nodes (bridge on loop://), spinning with a station."""
     gait = GaitNode(context=ros_context, parameter_overrides=[Parameter("time_scale", value=0.1),
-                                                               Parameter("max_joint_speed", value=20.0)])
+                                                               Parameter("mx_speed", value=0)])
     gestures = GestureNode(context=ros_context)
     bridge = SerialBridgeNode(context=ros_context, parameter_overrides=[
         Parameter("port", value="loop://"), Parameter("morphogear.startup_delay", value=0.05)])
