@@ -7,9 +7,10 @@ again, the arm corrects, a second grasp), carries it over the box, drops it, swi
 and walks to the start. One step given too early is refused by the gait (busy), as happens
 in real sessions.
 
-Hands are sampled at 30 Hz (the authors' Vicon relay read 40 Hz) and the gait runs at half
-the paper's durations (``session_params.yaml``: ``time_scale: 0.5``), which keeps the bag
-well under 1 MB and the demo replay well under a minute. Also written: ``layout.json``
+Hands are sampled at 30 Hz (the authors' Vicon relay read 40 Hz) and the gait runs the
+paper's gait at the paper's durations; ``session_params.yaml`` holds every gait parameter
+the session ran with. Each gesture comes once the previous primitive has ended, as the
+default gait plans it. Also written: ``layout.json``
 (where the object and the box are, from a core replay of the session: the gripper tip at
 the grasp and at the drop) and ``golden.json`` (the core-mode report).
 
@@ -31,24 +32,11 @@ from morphoarms_ros.session.scripted import gait_params_yaml, write_hand_bag  # 
 from morphoarms_ros.vocabulary import Mode  # noqa: E402
 
 RATE_HZ = 30.0
-TIME_SCALE = 0.5
-#: Seconds from one gesture to the next, per command kind, at TIME_SCALE 0.5: the
-#: primitive's duration (the balanced step is slowed by max_joint_speed to about 6.8 s)
-#: plus margin.
-GAP = {"step": 7.4, "rotate": 5.8, "switch": 8.3, "gripper": 3.1, "arm": 0.9}
+#: The paper's pace: its durations as they are (time_scale 1).
+TIME_SCALE = 1.0
+#: From a gesture's start to its command reaching the gait (the recogniser's hold).
+RECOGNITION_S = 0.6
 HOLD_ARM = Motion(hold_time=1.2)  # held out: arm commands repeat every 0.5 s
-
-
-def _kind(command: str) -> str:
-    if command.startswith("step"):
-        return "step"
-    if command.startswith("rotate") or command == "cancel_rotation":
-        return "rotate"
-    if command.startswith("arm"):
-        return "arm"
-    if command.startswith("gripper"):
-        return "gripper"
-    return "switch"
 
 
 def script() -> list[tuple[ScriptedGesture, Motion]]:
@@ -81,12 +69,24 @@ def script() -> list[tuple[ScriptedGesture, Motion]]:
         ("right", "step_backward", L, None, None),
         ("right", "step_backward", L, None, None),
     ]
+    from morphoarms_ros.gait import GaitConfig, GaitEngine
+    from morphoarms_ros.session.scripted import ROUND_MARGIN_S, ROUND_MIN_GAP_S
+
+    # The next gesture comes once the previous command's primitive has ended, as planned
+    # by the default gait from the pose it starts in (an operator watching the robot).
+    engine = GaitEngine(GaitConfig.from_files().with_changes(time_scale=TIME_SCALE))
     out = []
     t = 2.0  # the recogniser calibrates neutral during the first second
     for hand, command, mode, motion, gap in plan:
         motion = motion or Motion()
         out.append((ScriptedGesture(t, hand, command, mode), motion))
-        t += gap if gap is not None else GAP[_kind(command)]
+        result = engine.command(command, t + RECOGNITION_S)
+        if gap is None:
+            running = engine.active_trajectory()
+            end = (result.t_end if result.accepted else
+                   running[1] + running[0].duration if running else t + RECOGNITION_S)
+            gap = max(end - t + ROUND_MARGIN_S, ROUND_MIN_GAP_S)
+        t += gap
     return out
 
 
@@ -96,7 +96,7 @@ def frames():
     from morphoarms_ros.hand_scripts import DEFAULT_NEUTRAL, HandFrame
 
     gestures = script()
-    end = gestures[-1][0].t + gestures[-1][1].duration + GAP["step"]
+    end = gestures[-1][0].t + gestures[-1][1].duration + 8.0
     usual = [g for g, m in gestures if m == Motion()]
     held = [(g, m) for g, m in gestures if m != Motion()]
     base = gesture_trajectory(usual, rate=RATE_HZ, duration=end, noise=0.0015, seed=7)

@@ -9,7 +9,7 @@ from pathlib import Path
 from morphoarms_ros.cli import main as morphoarms
 from morphoarms_ros.session.core_replay import replay_core
 from morphoarms_ros.session.metrics import clock, format_metrics
-from morphoarms_ros.session.scripted import (SHORT_SESSION, SHORT_SESSION_PARAMS,
+from morphoarms_ros.session.scripted import (SHORT_SESSION, SHORT_SESSION_PARAMS, SHORT_SESSION_S,
                                              write_scripted_session)
 
 REPO = Path(__file__).resolve().parent.parent
@@ -17,7 +17,7 @@ DEMO_BAG = REPO / "data" / "demo_session" / "bag"
 
 
 def test_metrics_table_over_sessions(tmp_path, capsys):
-    short = write_scripted_session(tmp_path / "short", SHORT_SESSION, rate=50, duration=21,
+    short = write_scripted_session(tmp_path / "short", SHORT_SESSION, rate=50, duration=SHORT_SESSION_S,
                                    **SHORT_SESSION_PARAMS)
     recorded = tmp_path / "recorded"
     replay_core(DEMO_BAG, record=recorded)

@@ -8,12 +8,15 @@ from pathlib import Path
 import pytest
 
 from morphoarms_ros.cli import main as morphoarms
+from firmware_bridge.joints import stance_pose
+from morphoarms_ros.gait import GaitConfig, GaitEngine
 from morphoarms_ros.session.bags import BagError
+from morphoarms_ros.vocabulary import Mode
 from morphoarms_ros.session.core_replay import ReplayError, replay_core
 from morphoarms_ros.session.from_topics import report_from_recording
 from morphoarms_ros.session.golden import compare
 from morphoarms_ros.session.report import SessionReport
-from morphoarms_ros.session.scripted import (SHORT_SESSION, SHORT_SESSION_PARAMS,
+from morphoarms_ros.session.scripted import (SHORT_SESSION, SHORT_SESSION_PARAMS, SHORT_SESSION_S,
                                              write_scripted_session)
 
 REPO = Path(__file__).resolve().parent.parent
@@ -23,7 +26,7 @@ DEMO = REPO / "data" / "demo_session"
 @pytest.fixture(scope="module")
 def short_bag(tmp_path_factory) -> Path:
     return write_scripted_session(tmp_path_factory.mktemp("session") / "bag", SHORT_SESSION,
-                                  rate=100, duration=21, noise=0.001, **SHORT_SESSION_PARAMS)
+                                  rate=100, duration=SHORT_SESSION_S, noise=0.001, **SHORT_SESSION_PARAMS)
 
 
 def test_short_session_replays_to_the_expected_commands_and_primitives(short_bag):
@@ -34,9 +37,15 @@ def test_short_session_replays_to_the_expected_commands_and_primitives(short_bag
         ("left", "gripper_open", True, ""), ("left", "switch_mode", True, "")]
     assert [p.name for p in report.primitives] == [
         "step_forward", "step_left", "switch_mode", "gripper_open", "switch_mode"]
-    # time_scale 0.25 from the bag's session_params.yaml: a switch takes 15 s * 0.25
+    # time_scale 0.25 from the bag's session_params.yaml: a switch asks for 15 s * 0.25,
+    # and the servos' speed stretches it to what the gait plans.
     switch = report.primitives[2]
-    assert switch.t_end - switch.t_start == pytest.approx(3.75, abs=1e-6)
+    engine = GaitEngine(GaitConfig.from_files().with_changes(**SHORT_SESSION_PARAMS))
+    for primitive in report.primitives[:3]:
+        assert engine.command(primitive.name, primitive.t_start).accepted
+    planned = engine.active_trajectory()[0]  # from the pose step_left ended in
+    assert planned.stretched and planned.duration > 3.75
+    assert switch.t_end - switch.t_start == pytest.approx(planned.duration, abs=0.021)
     assert report.frames_sent > 100 and len(report.serial_sha256) == 64
     assert report.final_body_pose.x == pytest.approx(0.23, abs=0.01)
     assert report.final_body_pose.y == pytest.approx(0.23, abs=0.01)
@@ -66,7 +75,7 @@ def test_profiles_give_different_serial_streams(short_bag):
 
 
 def test_sqlite3_bag_replays_the_same(short_bag, tmp_path):
-    sqlite_bag = write_scripted_session(tmp_path / "sq", SHORT_SESSION, rate=100, duration=21,
+    sqlite_bag = write_scripted_session(tmp_path / "sq", SHORT_SESSION, rate=100, duration=SHORT_SESSION_S,
                                         noise=0.001, storage="sqlite3", **SHORT_SESSION_PARAMS)
     a, b = replay_core(short_bag).report, replay_core(sqlite_bag).report
     assert compare(a, b).equal
@@ -77,7 +86,8 @@ def test_the_bundled_demo_matches_its_golden():
     result = compare(report, SessionReport.read(DEMO / "golden.json"))
     assert result.equal, result.diff
     assert report.metrics["trials"] == 2 and len(report.commands) > 20
-    assert sum(p.stat().st_size for p in (DEMO / "bag").iterdir()) < 1_000_000
+    # The paper's pace: 2:24 of hands at 30 Hz; a bag that stays small enough to ship.
+    assert sum(p.stat().st_size for p in (DEMO / "bag").iterdir()) < 1_500_000
 
 
 def test_replay_cli_passes_and_fails_the_golden_gate(short_bag, tmp_path, capsys):
@@ -100,7 +110,7 @@ def test_replay_cli_passes_and_fails_the_golden_gate(short_bag, tmp_path, capsys
     assert "DIFFERS" in out
     assert "- [2.780 s] right step_left accepted" in out
     assert "+ [2.780 s] right step_left rejected (busy)" in out
-    assert "+ [15.780..19.540 s] primitive switch_mode" in out  # not in the golden
+    assert "+ [22.780..27.180 s] primitive switch_mode" in out  # not in the golden
     assert "serial stream:" in out and "0" * 64 in out
 
 

@@ -12,7 +12,7 @@ import pytest
 
 from morphoarms_ros.session.bags import SessionBag
 from morphoarms_ros.session.core_replay import replay_core, settings_for_bag
-from morphoarms_ros.session.scripted import (SHORT_SESSION, SHORT_SESSION_PARAMS,
+from morphoarms_ros.session.scripted import (SHORT_SESSION, SHORT_SESSION_PARAMS, SHORT_SESSION_S,
                                              task_round, task_session_gestures,
                                              write_scripted_session)
 from tests.helpers import process, wait_for
@@ -64,7 +64,7 @@ def test_lockstep_report_equals_core_mode_on_a_long_session_ticks_profile(tmp_pa
 def test_a_recorded_lockstep_replay_replays_to_the_same_report(tmp_path):
     from morphoarms_ros.session.lockstep import replay_lockstep
 
-    bag = write_scripted_session(tmp_path / "bag", SHORT_SESSION, rate=50, duration=21,
+    bag = write_scripted_session(tmp_path / "bag", SHORT_SESSION, rate=50, duration=SHORT_SESSION_S,
                                  noise=0.001, **SHORT_SESSION_PARAMS)
     recorded = tmp_path / "recorded"
     first = replay_lockstep(bag, settings_for_bag(bag), record=recorded, trace=False).report
@@ -101,7 +101,7 @@ def test_lockstep_replays_occluded_and_undecodable_poses_as_core_mode_does(tmp_p
 def test_realtime_mode_runs_the_node_processes_against_a_pty(tmp_path):
     from morphoarms_ros.session.ros_replay import replay_ros
 
-    bag = write_scripted_session(tmp_path / "bag", SHORT_SESSION, rate=50, duration=21,
+    bag = write_scripted_session(tmp_path / "bag", SHORT_SESSION, rate=50, duration=SHORT_SESSION_S,
                                  noise=0.001, **SHORT_SESSION_PARAMS)
     ros = replay_ros(bag, settings_for_bag(bag), rate=4.0)
     logs = "\n".join(f"--- {k}\n{v}" for k, v in ros.node_logs.items())

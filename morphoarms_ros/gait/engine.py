@@ -343,7 +343,7 @@ class GaitLoop:
 
     def periodic_status(self, t: float) -> EngineStatus:
         status = self.engine.status(t)
-        self._last_status_key = _status_key(status)
+        self._last_status_key = status_key(status)
         return status
 
     def _outputs(self, t: float, publish: bool) -> GaitOutputs:
@@ -353,14 +353,14 @@ class GaitLoop:
             body = self.body.update(joints, t)
             self._last_joint_publish = t
         status = self.engine.status(t)
-        key = _status_key(status)
+        key = status_key(status)
         changed = key != self._last_status_key
         self._last_status_key = key
         return GaitOutputs(joints, body, status if changed else None,
                            tuple(self.engine.pop_events()))
 
 
-def _status_key(status: EngineStatus) -> tuple:
+def status_key(status: EngineStatus) -> tuple:
     return (status.mode, status.busy, status.active_primitive, status.last_command,
             status.last_accepted, status.last_reason, status.commands_accepted,
             status.commands_rejected, status.gait_type)

@@ -31,8 +31,8 @@ from firmware_bridge.link import PROFILES, BridgeConfig, BridgeCore
 from firmware_bridge.stm32_sim import Stm32Sim
 from morphoarms_ros import topics
 from morphoarms_ros.config import load_node_params
-from morphoarms_ros.gait import GaitConfig, GaitEngine
-from morphoarms_ros.gait.engine import GaitLoop, GaitOutputs, stamp_parts, timer_period_ns
+from morphoarms_ros.gait import GAIT_DEFAULTS, GaitConfig, GaitEngine
+from morphoarms_ros.gait.engine import GaitLoop, GaitOutputs, stamp_parts, status_key, timer_period_ns
 from morphoarms_ros.gait.primitives import MANIPULATOR_LIMB
 from morphoarms_ros.gestures import STATE_PERIOD, GestureConfig, GestureStage
 from morphoarms_ros.session.bags import BagError, SessionBag
@@ -105,13 +105,16 @@ class ReplaySettings:
         return merged
 
     def write_session_params(self, folder: Path) -> None:
-        """Store the extra parameters of this replay as ``folder``'s session_params.yaml,
-        so a bag recorded from the replay replays with the same configuration."""
+        """Store every gait parameter of this replay and the other nodes' extra parameters
+        as ``folder``'s session_params.yaml, so a bag recorded from the replay replays
+        with the same configuration (the same gait type, whatever config/ says then)."""
         import yaml
 
         document = {}
         for node in NODE_FILES:
             flat: dict[str, Any] = {}
+            if node == "gait_node":  # the gait type and every gait parameter it ran with
+                flat.update({k: v for k, v in self.params(node).items() if k in GAIT_DEFAULTS})
             for extra in self.extra_params:
                 flat.update(load_node_params(extra, node))
             if node == "serial_bridge_node" and self.profile:
@@ -272,15 +275,15 @@ class CoreRecorder:
         self.writer.write_message(topics.GESTURE_COMMANDS, self._ns(t), msg)
 
     def status(self, t: float, status) -> None:
-        key = (status.mode, status.busy, status.active_primitive, status.last_command,
-               status.last_accepted, status.last_reason, status.commands_accepted,
-               status.commands_rejected)
+        key = status_key(status)
         if key == self._status_key:
             return
         self._status_key = key
         msg = self.T["morphoarms_msgs/msg/GaitStatus"](
             header=self._header(t), mode=int(status.mode), busy=status.busy,
             active_primitive=status.active_primitive, progress=float(status.progress),
+            duration=float(status.duration), stretched=bool(status.stretched),
+            gait_type=status.gait_type,
             last_command=status.last_command, last_accepted=status.last_accepted,
             last_reason=status.last_reason, commands_accepted=status.commands_accepted,
             commands_rejected=status.commands_rejected)

@@ -44,11 +44,18 @@ def write_hand_bag(out: str | Path, frames: Iterable, storage: str = "mcap",
 
 
 def gait_params_yaml(**gait_params) -> str:
-    """A session_params.yaml setting gait_node parameters (e.g. time_scale=0.25)."""
+    """A session_params.yaml with every gait_node parameter the session runs with: the
+    defaults, with ``gait_params`` (e.g. time_scale=0.25) over them, so that the bag
+    replays under its own gait whatever config/gait.yaml says later."""
     import yaml
 
+    from morphoarms_ros.gait.config import GAIT_DEFAULTS
+
+    unknown = sorted(set(gait_params) - set(GAIT_DEFAULTS))
+    if unknown:
+        raise ValueError(f"not gait_node parameters: {', '.join(unknown)}")
     nested: dict = {}
-    for name, value in gait_params.items():  # "balance.sway" -> balance: {sway: ...}
+    for name, value in {**GAIT_DEFAULTS, **gait_params}.items():  # "balance.sway" -> balance: {sway: ...}
         *groups, leaf = name.split(".")
         level = nested
         for group in groups:
@@ -66,18 +73,20 @@ def write_scripted_session(out: str | Path, gestures, rate: float = 100.0,
     from morphoarms_ros.hand_scripts import gesture_trajectory
 
     frames = gesture_trajectory(gestures, rate=rate, duration=duration, noise=noise, seed=seed)
-    return write_hand_bag(out, frames, storage,
-                          params_yaml=gait_params_yaml(**gait_params) if gait_params else None)
+    return write_hand_bag(out, frames, storage, params_yaml=gait_params_yaml(**gait_params))
 
 
 #: A short session touching every kind of event: accepted steps, a step refused while the
 #: first runs (busy), a mode switch, a gripper move, the switch back (time_scale 0.25).
 SHORT_SESSION = [
     (1.5, "right", "step_forward"), (2.5, "right", "step_left"),
-    (5.5, "right", "step_left"), (9.0, "left", "switch_mode"),
-    (13.5, "left", "gripper_open"), (15.5, "left", "switch_mode"),
+    (5.5, "right", "step_left"), (12.5, "left", "switch_mode"),
+    (20.5, "left", "gripper_open"), (22.5, "left", "switch_mode"),
 ]
-#: The paper's gait and durations (the defaults), four times faster.
+#: How long the short session's bag runs (s).
+SHORT_SESSION_S = 29.0
+#: The paper's gait and durations (the defaults), four times faster where the servos'
+#: speed allows: the direction change and the mode switches are stretched to it.
 SHORT_SESSION_PARAMS = {"time_scale": 0.25}
 
 
