@@ -38,6 +38,7 @@ def yaw_of(q: Any) -> float:
 class _Running:
     name: str
     t_start: float
+    stretched: bool = False
 
 
 @dataclass
@@ -59,6 +60,8 @@ class ReportBuilder:
     frames_sent: int = 0
     final_pose: BodyPose2D = field(default_factory=BodyPose2D)
     statuses: int = 0
+    #: The gait types the statuses named, in the order they first did.
+    gait_types: list[str] = field(default_factory=list)
     _decided: int | None = None
     _accepted: int | None = None
     _running: _Running | None = None
@@ -106,6 +109,9 @@ class ReportBuilder:
         """A /gait_status (or an EngineStatus: the same field names)."""
         self._latest = (t, bool(msg.busy))
         self.statuses += 1
+        gait_type = getattr(msg, "gait_type", "")  # bags recorded before it was a field
+        if gait_type and gait_type not in self.gait_types:
+            self.gait_types.append(gait_type)
         self._last_t = max(self._last_t, t)
         decided = int(msg.commands_accepted) + int(msg.commands_rejected)
         new_accept = False
@@ -123,10 +129,10 @@ class ReportBuilder:
         running = self._running
         shows = msg.active_primitive if msg.busy else ""
         if running is not None and (shows != running.name or (new_accept and shows)):
-            self.primitives.append(PrimitiveEvent(running.name, running.t_start, t))
+            self.primitives.append(PrimitiveEvent(running.name, running.t_start, t, running.stretched))
             self._running = running = None
         if shows and running is None:
-            self._running = _Running(shows, t)
+            self._running = _Running(shows, t, bool(getattr(msg, "stretched", False)))
         elif new_accept and not shows and msg.last_accepted:
             self.primitives.append(PrimitiveEvent(msg.last_command, t, t))
 
@@ -158,7 +164,8 @@ class ReportBuilder:
         primitives = list(self.primitives)
         if self._running is not None:  # still running when the session ended
             primitives.append(PrimitiveEvent(self._running.name, self._running.t_start,
-                                             max(self._last_t, self._running.t_start)))
+                                             max(self._last_t, self._running.t_start),
+                                             self._running.stretched))
         commands = self.commands()
         if self.trace is not None:
             self.trace.commands = commands
@@ -167,7 +174,7 @@ class ReportBuilder:
                              frames_sent=self.frames_sent if frames_sent is None else frames_sent,
                              serial_sha256=serial_sha256, final_body_pose=self.final_pose,
                              metrics=compute_metrics(primitives).to_dict(), source=source,
-                             mode=mode, duration=duration)
+                             mode=mode, duration=duration, gait_types=list(self.gait_types))
 
 
 def report_from_recording(bag_path, builder: ReportBuilder | None = None) -> SessionReport | None:

@@ -35,7 +35,7 @@ def _command_line(c: CommandEvent) -> str:
 
 
 def _primitive_line(p: PrimitiveEvent) -> str:
-    return f"primitive {p.name}"
+    return f"primitive {p.name}" + (" (stretched)" if p.stretched else "")
 
 
 def _aligned(expected: Sequence, actual: Sequence, label, times, tolerance: float,
@@ -76,6 +76,9 @@ def compare(actual: SessionReport, golden: SessionReport,
                      tolerance, "commands")
     lines += _aligned(golden.primitives, actual.primitives, _primitive_line,
                       lambda p: (p.t_start, p.t_end), tolerance, "primitives")
+    if golden.gait_types != actual.gait_types:
+        lines += ["gait types:", f"- {', '.join(golden.gait_types) or '(none)'}",
+                  f"+ {', '.join(actual.gait_types) or '(none)'}"]
     notes = []
     if both_core:
         if (golden.frames_sent, golden.serial_sha256) != (actual.frames_sent, actual.serial_sha256):

@@ -43,6 +43,8 @@ class PrimitiveEvent:
     name: str
     t_start: float
     t_end: float
+    #: The servos' speed made it longer than its duration parameter asks.
+    stretched: bool = False
 
     def __post_init__(self):
         object.__setattr__(self, "t_start", _t(self.t_start))
@@ -67,6 +69,8 @@ class SessionReport:
     source: str = ""
     mode: str = ""
     duration: float = 0.0
+    #: The gait types the session's steps were planned with (gait.type), in order.
+    gait_types: list[str] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, Any]:
         data = asdict(self)
@@ -96,6 +100,7 @@ class SessionReport:
                 source=str(data.get("source", "")),
                 mode=str(data.get("mode", "")),
                 duration=float(data.get("duration", 0.0)),
+                gait_types=[str(g) for g in data.get("gait_types", [])],
             )
         except (TypeError, ValueError, AttributeError) as exc:
             raise ReportError(f"not a session report: {exc}") from None
@@ -125,6 +130,10 @@ class SessionReport:
             f"frames:     {self.frames_sent} sent to the STM32, sha256 {self.serial_sha256[:16]}",
             f"final pose: x {pose.x:+.3f} m, y {pose.y:+.3f} m, yaw {pose.yaw:+.3f} rad",
         ]
+        if self.gait_types:
+            stretched = sum(p.stretched for p in self.primitives)
+            lines.insert(2, f"gait:       {', '.join(self.gait_types)}"
+                         + (f"; {stretched} primitives stretched to the servos' speed" if stretched else ""))
         if self.metrics:
             from morphoarms_ros.session.metrics import format_metrics
 

@@ -159,6 +159,23 @@ class Twin:
         """All 16 goals at once, in JOINT_NAMES order."""
         self._ctrl_view[self._actuators] = targets
 
+    def set_stiffness(self, saturation_error_rad: float) -> None:
+        """Every servo reaches its stall torque at this position error (rad), instead of
+        the model's SATURATION_ERROR_RAD: the sensitivity study's servo stiffness."""
+        if not (isinstance(saturation_error_rad, (int, float)) and 0.005 <= saturation_error_rad <= 1.0):
+            raise TwinError(f"saturation error must be within 0.005..1 rad, got {saturation_error_rad!r}")
+        kp = self.stall / saturation_error_rad
+        self._gain = kp.copy()
+        self._bias[:, 1] = -kp  # a position actuator's force is kp (ctrl - q)
+        if self.torque_on:
+            self.model.actuator_gainprm[self._actuator, 0] = self._gain
+            self.model.actuator_biasprm[self._actuator, :3] = self._bias
+
+    def shift_body_com(self, dx: float, dy: float) -> None:
+        """Move the body's centre of mass by (dx, dy) m in the body frame: the sensitivity
+        study's error in where the mass really is."""
+        self.model.body_ipos[self._base, :2] += (dx, dy)
+
     def set_torque(self, on: bool) -> None:
         """Torque off makes every servo limp (no actuator force; the back-EMF damping stays)."""
         if on == self.torque_on:
