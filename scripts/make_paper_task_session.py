@@ -19,7 +19,6 @@ data/paper_task_session): bag/ (the hand poses) and outcome.json (what the twin 
 from __future__ import annotations
 
 import argparse
-import itertools
 import json
 import math
 import os
@@ -54,8 +53,8 @@ GRASP_LEFT = (0.0, 0.045)
 #: What a command moves the body (m, m, rad, in the body frame at its start), first
 #: guesses from docs/twin.md; the operator learns the real ones as the robot moves.
 PRIOR = {"step_forward": (0.25, 0.0, 0.0), "step_backward": (-0.25, 0.0, 0.0),
-         "step_left": (0.0, 0.24, 0.0), "step_right": (0.0, -0.24, 0.0),
-         "rotate_left": (0.0, 0.0, 0.297), "rotate_right": (0.0, 0.0, -0.297)}
+         "step_left": (0.0, 0.25, 0.0), "step_right": (0.0, -0.25, 0.0),
+         "rotate_left": (0.0, 0.0, 0.33), "rotate_right": (0.0, 0.0, -0.33)}
 STEPS = ("step_forward", "step_backward", "step_left", "step_right")
 #: Moves the walk is planned from: a step, or a step taken turned 17 deg either way.
 MACROS = [(w,) for w in STEPS] + [(turn, w, back) for turn, back in
@@ -67,6 +66,11 @@ FOOT_REACH = 0.38
 FOOT_CLEARANCE = 0.04
 #: Turn back towards west when the steps' small turns add up to more than this.
 HEADING_TOLERANCE = math.radians(12)
+#: Near the ball the walk is planned this many moves ahead, from this distance on (m).
+PLAN_DEPTH = 5
+PLAN_WITHIN_M = 1.4
+#: The most a macro moves the body (m): plans that cannot reach the window are dropped.
+MACRO_REACH_M = 0.3
 #: Walking back: done within this distance of the start (steps are 5-26 cm long).
 HOME_TOLERANCE = 0.15
 
@@ -213,10 +217,12 @@ class Operator:
 
     def walk_to_ball(self, ball, max_moves: int = 60) -> bool:
         """Step until the ball lies in the grasp window, facing west. Steps are whole
-        (about 25 cm on the twin), so near the ball the operator plans up to three
-        moves ahead, plain steps and steps taken 17 deg turned (rotate, step, rotate
-        back: 7 cm along the other axis), and takes the first move of the shortest plan
-        that ends in the window with every foot clear of the ball and the box."""
+        (about 25 cm on the twin), so near the ball the operator plans up to PLAN_DEPTH
+        moves ahead, plain steps and steps taken 19 deg turned (rotate, step, rotate
+        back: 8 cm along the other axis), breadth first over the poses they lead to (poses
+        within a centimetre and a degree count as one), and takes the first move of the
+        cheapest plan that ends in the window with every foot clear of the ball and the
+        box."""
         self.face_west()
         for _ in range(max_moves):
             pose = self.pose()
@@ -225,26 +231,49 @@ class Operator:
             if abs(wrap(WEST - pose[2])) > HEADING_TOLERANCE:
                 self.face_west()
                 continue
-            best = None
-            if math.dist(pose[:2], ball) < 1.2:
-                for depth in (1, 2, 3):
-                    for plan in itertools.product(MACROS, repeat=depth):
-                        poses, clear = self.plan(pose, plan)
-                        if clear and self.window_error(poses[-1], ball) == 0.0:
-                            cost = sum(len(m) for m in plan)
-                            if best is None or cost < best[0]:
-                                best = (cost, plan[0])
-                    if best is not None:
-                        break
+            best = self.search(pose, ball) if math.dist(pose[:2], ball) < PLAN_WITHIN_M else None
             if best is None:  # far, or no plan: the clear plain step that gets nearest
                 options = [(self.window_error(self.plan(pose, [m])[0][-1], ball), m)
                            for m in MACROS[:4] if self.plan(pose, [m])[1]]
                 if not options:
                     return False
-                best = (0, min(options)[1])
-            for word in best[1]:
+                best = min(options)[1]
+            for word in best:
                 self.move(word)
         return False
+
+    def search(self, pose: np.ndarray, ball):
+        """The first macro of the cheapest clear plan (in words) that ends in the grasp
+        window, at most PLAN_DEPTH macros long; None if there is none."""
+        frontier = [(pose, None, 0)]
+        seen = {self._key(pose)}
+        for depth in range(PLAN_DEPTH):
+            reach = (PLAN_DEPTH - depth - 1) * MACRO_REACH_M  # what the moves left can cover
+            found, grown = [], []
+            for start, first, cost in frontier:
+                for macro in MACROS:
+                    poses, clear = self.plan(start, [macro])
+                    if not clear:
+                        continue
+                    end = poses[-1]
+                    key = self._key(end)
+                    if key in seen:
+                        continue
+                    seen.add(key)
+                    entry = (end, first or macro, cost + len(macro))
+                    error = self.window_error(end, ball)
+                    if error == 0.0:
+                        found.append(entry)
+                    elif error <= reach:
+                        grown.append(entry)
+            if found:
+                return min(found, key=lambda e: e[2])[1]
+            frontier = grown
+        return None
+
+    @staticmethod
+    def _key(pose: np.ndarray) -> tuple[int, int, int]:
+        return (round(pose[0] * 100), round(pose[1] * 100), round(math.degrees(pose[2])))
 
     def grasp_and_place(self, box) -> bool:
         """Switch mode, grasp the ball, carry it over the box, open, switch back; True if

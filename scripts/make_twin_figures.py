@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """The physics studies of docs/twin.md, on the twin driven through the wire (gait ->
-bridge -> simulated STM32 -> MuJoCo): every primitive with the default (balanced) gait and
-with the paper's, the feet's friction, and the xi question. Draws docs/figures/twin_*.png
+bridge -> simulated STM32 -> MuJoCo): every primitive with the balanced gait and with the
+default, the paper's, the feet's friction, and the xi question. Draws docs/figures/twin_*.png
 and prints the tables quoted in docs/twin.md.
 
     .venv/bin/python scripts/make_twin_figures.py [--force] [--timestep 0.002] [--json F]
@@ -27,7 +27,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 from morphoarms_ros.body_sim import simulate  # noqa: E402
 from morphoarms_ros.description.mjcf import DEFAULT_TIMESTEP, FOOT_FRICTION  # noqa: E402
-from morphoarms_ros.gait import PAPER_GAIT, GaitConfig, GaitEngine, start_pose  # noqa: E402
+from morphoarms_ros.gait import GaitConfig, GaitEngine, start_pose  # noqa: E402
 from morphoarms_ros.twin.physics import Twin  # noqa: E402
 from morphoarms_ros.twin.wired import WiredTwin, grasp_ball  # noqa: E402
 from morphoarms_ros.vocabulary import Mode  # noqa: E402
@@ -41,7 +41,7 @@ KINDS = ("shoulder", "upper_arm", "forearm", "gripper")
 #: Seconds the twin idles before the first command: the bridge's start-up writes (torque,
 #: speeds) hold the first goals back for about a second.
 WARMUP_S = 2.0
-GAITS = {"balanced": {}, "paper": dict(PAPER_GAIT)}
+GAITS = {"balanced": {"gait.type": "balanced"}, "paper": {}}
 FRICTIONS = (0.3, 0.5, 0.8)
 XI_FRICTIONS = (0.4, FOOT_FRICTION, 0.6)
 
@@ -130,7 +130,8 @@ SWAYS = ((0.0, 4.0), (0.04, 2.0), (0.04, 4.0), (0.06, 3.0), (0.06, 4.0), (0.08, 
 def sway_study(timestep: float, steps: int = 5) -> dict:
     """The balanced gait's sway, `steps` steps forward at the default friction."""
     return {(sway, factor): walk(["step_forward"] * steps, timestep,
-                                 **{"balance.sway": sway, "balance.sway_time_factor": factor})
+                                 **{"gait.type": "balanced", "balance.sway": sway,
+                                    "balance.sway_time_factor": factor})
             for sway, factor in SWAYS}
 
 
