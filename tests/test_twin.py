@@ -328,3 +328,21 @@ def test_the_gripper_grasps_and_lifts_the_ball_by_contact_alone():
     wired.run_commands(["gripper_open"], settle=2.0)
     assert twin.ball()[2] < 0.04  # let go, it falls
     assert not wired.report()["tipped_over"]
+
+
+def test_the_sensitivity_knobs_move_the_centre_of_mass_and_soften_the_servos():
+    twin = Twin(scene=None)
+    twin.shift_body_com(0.02, -0.01)
+    twin.advance(0.3)
+    com = twin.centre_of_mass()
+    assert (com[0], com[1]) == pytest.approx((0.02, -0.01), abs=1e-3)
+    soft = Twin(scene=None)
+    soft.set_stiffness(0.25)
+    # A servo now reaches its stall torque at 0.25 rad of error instead of 0.05 rad.
+    gains = soft.model.actuator_gainprm[:len(JOINT_NAMES), 0]
+    assert gains * 0.25 == pytest.approx(soft.stall)
+    soft.set_torque(False)
+    soft.set_torque(True)  # the softer gain survives a torque off and on
+    assert soft.model.actuator_gainprm[:len(JOINT_NAMES), 0] * 0.25 == pytest.approx(soft.stall)
+    with pytest.raises(TwinError, match="saturation error"):
+        soft.set_stiffness(0.0)

@@ -172,9 +172,14 @@ class Twin:
             self.model.actuator_biasprm[self._actuator, :3] = self._bias
 
     def shift_body_com(self, dx: float, dy: float) -> None:
-        """Move the body's centre of mass by (dx, dy) m in the body frame: the sensitivity
-        study's error in where the mass really is."""
-        self.model.body_ipos[self._base, :2] += (dx, dy)
+        """Move the robot's centre of mass by (dx, dy) m in the body frame, by moving the
+        body's own: the sensitivity study's error in where the mass really is."""
+        m = self.model
+        scale = float(m.body_subtreemass[self._base]) / float(m.body_mass[self._base])
+        m.body_ipos[self._base, :2] += (dx * scale, dy * scale)
+        # The compiled model marks an inertial frame that coincides with the body's so that
+        # MuJoCo skips body_ipos; it no longer does.
+        self.model.body_sameframe[self._base] = 0
 
     def set_torque(self, on: bool) -> None:
         """Torque off makes every servo limp (no actuator force; the back-EMF damping stays)."""
