@@ -232,15 +232,39 @@ class Operator:
                 self.face_west()
                 continue
             best = self.search(pose, ball) if math.dist(pose[:2], ball) < PLAN_WITHIN_M else None
-            if best is None:  # far, or no plan: the clear plain step that gets nearest
-                options = [(self.window_error(self.plan(pose, [m])[0][-1], ball), m)
-                           for m in MACROS[:4] if self.plan(pose, [m])[1]]
+            if best is None:  # far, or no plan: set the lattice of whole steps, then close in
+                options = []
+                for macro in MACROS:
+                    poses, clear = self.plan(pose, [macro])
+                    if clear:
+                        end = poses[-1]
+                        options.append((round(self.lattice_error(end, ball), 3),
+                                        self.window_error(end, ball), len(macro), macro))
                 if not options:
                     return False
-                best = min(options)[1]
+                best = min(options)[3]
             for word in best:
                 self.move(word)
         return False
+
+    def lattice_error(self, pose: np.ndarray, ball) -> float:
+        """How far from the grasp window whole plain steps from ``pose`` can get at best
+        (m): the window's distance from the ball's place in the body frame, modulo the
+        learned step lengths along and across. Turned steps change it; plain steps keep
+        it, so far from the ball the operator first sets it to 0, then walks straight."""
+        c, s = math.cos(pose[2]), math.sin(pose[2])
+        dx, dy = ball[0] - pose[0], ball[1] - pose[1]
+        ahead, left = c * dx + s * dy, -s * dx + c * dy
+        along = (abs(self.model["step_forward"][0]) + abs(self.model["step_backward"][0])) / 2
+        across = (abs(self.model["step_left"][1]) + abs(self.model["step_right"][1])) / 2
+
+        def residual(value: float, window: tuple[float, float], step: float) -> float:
+            lo, hi = window
+            n_low, n_high = math.floor((value - hi) / step), math.ceil((value - lo) / step)
+            return min(max(lo - (value - n * step), 0.0, (value - n * step) - hi)
+                       for n in range(n_low, n_high + 1))
+
+        return math.hypot(residual(ahead, GRASP_AHEAD, along), residual(left, GRASP_LEFT, across))
 
     def search(self, pose: np.ndarray, ball):
         """The first macro of the cheapest clear plan (in words) that ends in the grasp

@@ -169,3 +169,26 @@ def test_ros2_bag_record_line_names_every_session_topic():
     assert line.startswith("ros2 bag record -s mcap -o session_1 ")
     assert all(t in line.split() for t in topics.SESSION_TOPICS)
     assert main(["record", "x", "--print-ros2-line"]) == 0
+
+
+def test_record_stores_the_gait_it_ran_with(ros_context, tmp_path):
+    """A live recording keeps gait_node's gait type and parameters in session_params.yaml,
+    so that the bag replays under that gait."""
+    from rclpy.parameter import Parameter
+
+    from morphoarms_ros.config import load_node_params
+    from morphoarms_ros.nodes.gait_node import GaitNode
+    from tests.helpers import console_script, spinning
+
+    gait = GaitNode(context=ros_context, parameter_overrides=[
+        Parameter("gait.type", value="balanced"), Parameter("time_scale", value=0.5)])
+    out = tmp_path / "rec"
+    with spinning(ros_context, gait):
+        with process([console_script("morphoarms"), "record", str(out), "--duration", "1"]) as proc:
+            output, _ = proc.communicate(timeout=60)
+    gait.destroy_node()
+    assert proc.returncode == 0, output
+    assert "gait: balanced" in output
+    params = load_node_params(out / "session_params.yaml", "gait_node")
+    assert params["gait.type"] == "balanced" and params["time_scale"] == 0.5
+    assert settings_for_bag(out).params("gait_node")["gait.type"] == "balanced"

@@ -33,7 +33,8 @@ def test_report_json_has_the_issue_layout_and_round_trips(tmp_path):
                          "final_body_pose", "metrics"}
     assert data["commands"][1] == {"t": 2.0, "hand": "right", "command": "step_left",
                                    "accepted": False, "reason": "busy"}
-    assert data["primitives"][0] == {"name": "step_forward", "t_start": 1.0, "t_end": 5.0}
+    assert data["primitives"][0] == {"name": "step_forward", "t_start": 1.0, "t_end": 5.0,
+                                     "stretched": False}
     assert set(data["final_body_pose"]) == {"x", "y", "yaw"}
     assert SessionReport.read(path) == report
 

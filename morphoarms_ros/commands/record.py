@@ -52,6 +52,7 @@ def run(args) -> int:
 
     from morphoarms_ros.node_runtime import POLL_PERIOD, StopSignals, init_rclpy
     from morphoarms_ros.session.bags import BagError
+    from morphoarms_ros.session.live_params import fetch_gait_parameters, write_session_params
     from morphoarms_ros.session.recorder import SessionRecorder
 
     with StopSignals() as stop:  # Ctrl-C or SIGTERM: stop, close the bag, then exit 0
@@ -62,9 +63,17 @@ def run(args) -> int:
             return 2
         executor = SingleThreadedExecutor()
         recorder = None
+        gait_params = None
         try:
             recorder = SessionRecorder(args.out, args.storage)
             executor.add_node(recorder)
+            gait_params = fetch_gait_parameters(recorder, executor)
+            if gait_params is None:
+                print("note: no gait_node answered; the bag will replay under config/'s gait",
+                      file=sys.stderr)
+            else:
+                print(f"gait: {gait_params.get('gait.type', '?')} (its parameters go into "
+                      f"session_params.yaml)")
             deadline = time.monotonic() + args.duration if args.duration else None
             while stop.requested is None and (deadline is None or time.monotonic() < deadline):
                 executor.spin_once(timeout_sec=POLL_PERIOD)
@@ -77,6 +86,8 @@ def run(args) -> int:
             executor.shutdown()
             if recorder is not None:
                 recorder.close()
+                if gait_params:
+                    write_session_params(args.out, gait_params)
                 print(f"recorded {recorder.recorded()} messages into {args.out}")
                 recorder.destroy_node()
             rclpy.try_shutdown()
