@@ -14,7 +14,7 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 
 from firmware_bridge.joints import LIMBS
-from morphoarms_ros.description.model import Link, RobotModel, Shape
+from morphoarms_ros.description.model import FINGERS_MEET_RAD, Link, RobotModel, Shape
 
 #: The physics time step (s): the largest at which a step's displacement, a turn and the
 #: torques change by less than 2 % when it is halved (docs/twin.md, "Speed and time step";
@@ -29,8 +29,6 @@ ARMATURE = {"MX": 0.01, "AX": 0.002}
 #: rule out much more than 0.5) and of the ball's felt.
 FOOT_FRICTION = 0.5
 BALL_FRICTION = 1.0
-#: Gripper angle at which the two fingertips touch (model.py: closed is 0 rad).
-FINGERS_MEET_RAD = 0.0
 #: Contact bits: the floor, box, body and feet are in WORLD_GROUP, fingers and palm in
 #: GRIP_GROUP, the ball in both.
 WORLD_GROUP, GRIP_GROUP = 1, 2

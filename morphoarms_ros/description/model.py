@@ -58,6 +58,9 @@ FINGER_RADIUS = 0.006
 #: normals, and the squeeze itself pushes the ball out of the plane (docs/twin.md, "The
 #: grasp"): it slipped out during a 10 cm lift.
 FINGER_PAD_HALF_HEIGHT = 0.012
+#: Gripper angle at which the two fingertips touch (closed is 0 rad): the hard stop of
+#: both formats (a gripper goal below it, allowed by config/robot.yaml, only squeezes).
+FINGERS_MEET_RAD = 0.0
 #: Where a grasped ball sits, measured back from the tip along the forearm (m).
 GRASP_DEPTH = 0.03
 #: The palm sits this far in front of the finger pivots, where a grasped ball's back is.

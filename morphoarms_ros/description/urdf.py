@@ -4,7 +4,12 @@ from __future__ import annotations
 import math
 import xml.etree.ElementTree as ET
 
-from morphoarms_ros.description.model import Link, RobotModel, Shape
+from morphoarms_ros.description.model import FINGERS_MEET_RAD, Link, RobotModel, Shape
+
+#: The link that carries the body's inertia: KDL (robot_state_publisher) refuses an
+#: inertia on the root link, so ``base_link`` (the root, the frame every other node
+#: names) has none and this link, fixed at its origin, has the body's mass.
+BODY_INERTIA_LINK = "base_inertia"
 
 
 def _f(values) -> str:
@@ -39,21 +44,34 @@ def _geometry(parent: ET.Element, shape: Shape) -> None:
         ET.SubElement(geometry, "box", size=_f(2 * h for h in shape.half_size))
 
 
-def _link(robot: ET.Element, link: Link) -> None:
-    element = ET.SubElement(robot, "link", name=link.name)
+def _inertial(element: ET.Element, link: Link) -> None:
     inertial = ET.SubElement(element, "inertial")
     ET.SubElement(inertial, "origin", xyz=_f(link.inertial.com), rpy="0 0 0")
     ET.SubElement(inertial, "mass", value=f"{link.inertial.mass:.9g}")
     ixx, iyy, izz = link.inertial.diag
     ET.SubElement(inertial, "inertia", ixx=f"{ixx:.9g}", ixy="0", ixz="0", iyy=f"{iyy:.9g}",
                   iyz="0", izz=f"{izz:.9g}")
+
+
+def _link(robot: ET.Element, link: Link) -> None:
+    element = ET.SubElement(robot, "link", name=link.name)
+    if link.parent is not None:
+        _inertial(element, link)
+    else:
+        holder = ET.SubElement(robot, "link", name=BODY_INERTIA_LINK)
+        _inertial(holder, link)
+        joint = ET.SubElement(robot, "joint", name=f"{BODY_INERTIA_LINK}_joint", type="fixed")
+        ET.SubElement(joint, "parent", link=link.name)
+        ET.SubElement(joint, "child", link=BODY_INERTIA_LINK)
+        ET.SubElement(joint, "origin", xyz="0 0 0", rpy="0 0 0")
     for shape in link.shapes:
         for tag in ("visual", "collision"):
             _geometry(ET.SubElement(element, tag), shape)
 
 
 def to_urdf(model: RobotModel) -> str:
-    """The URDF document: a ``base_link`` and, per limb, revolute joints
+    """The URDF document: a ``base_link`` root without inertia (the body's mass is on
+    the fixed ``base_inertia``) and, per limb, revolute joints
     ``{limb}_{shoulder|upper_arm|forearm|gripper}`` (the second finger mimics the
     gripper), and a fixed ``{limb}_tip`` frame at the forearm tip."""
     robot = ET.Element("robot", name="morphoarms")
@@ -70,7 +88,11 @@ def to_urdf(model: RobotModel) -> str:
         servo = joint.servo
         effort = servo.stall_torque_nm if servo else 0.0
         velocity = servo.no_load_speed_rad_s if servo else 0.0
-        ET.SubElement(element, "limit", lower=f"{joint.lower:.17g}", upper=f"{joint.upper:.17g}",
+        # The fingers' hard stop (closed fingers meet at the tip), as in the MJCF: a goal
+        # below it only squeezes, so RViz never draws the fingers through each other.
+        lower = max(joint.lower, FINGERS_MEET_RAD) if link.name.endswith(("_finger_a", "_finger_b")) \
+            else joint.lower
+        ET.SubElement(element, "limit", lower=f"{lower:.17g}", upper=f"{joint.upper:.17g}",
                       effort=f"{effort:.9g}", velocity=f"{velocity:.9g}")
         if joint.mimic:
             ET.SubElement(element, "mimic", joint=joint.mimic, multiplier=f"{joint.mimic_multiplier:g}",
