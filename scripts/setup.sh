@@ -73,6 +73,30 @@ if ! stamp_ok msgs "$msgs_key"; then
   stamp msgs "$msgs_key"
 fi
 
+# Interfaces a ROS install has and the wheels lack (third_party/README.md): tf2_msgs, for
+# /tf and /tf_static. Built like morphoarms_msgs, unless the venv has it already.
+for pkg in tf2_msgs; do
+  src=third_party/$pkg
+  pkg_key=$(digest "$src/CMakeLists.txt" "$src/package.xml" "$src"/msg/*.msg <<<"$deps_key")
+  stamp_ok "$pkg" "$pkg_key" && continue
+  if [ -f "$VENV/.stamp-$pkg" ] || ! "$VENV/bin/python" -c "import $pkg.msg" 2>/dev/null; then
+    echo "==> building $pkg (public definitions, third_party/) with rosidl into $VENV (about 25 s)"
+    build=$VENV/build/$pkg
+    log=$VENV/build/$pkg.log
+    rm -rf "$build"
+    mkdir -p "$VENV/build"
+    if ! { cmake -S "$src" -B "$build" -DCMAKE_INSTALL_PREFIX="$VENV" -DCMAKE_PREFIX_PATH="$VENV" \
+            -DPython3_EXECUTABLE="$VENV/bin/python" -DBUILD_TESTING=OFF \
+          && cmake --build "$build" -j "$(nproc)" \
+          && cmake --install "$build"; } > "$log" 2>&1; then
+      tail -n 30 "$log" >&2
+      die "building $pkg failed; the full log is $log."
+    fi
+    "$VENV/bin/python" -c "import $pkg.msg" || die "$pkg built but does not import; see $log."
+  fi
+  stamp "$pkg" "$pkg_key"
+done
+
 project_key=$(digest pyproject.toml <<<"$deps_key")
 if ! stamp_ok project "$project_key"; then
   echo "==> installing this project editable (morphoarms_ros, firmware_bridge)"
