@@ -17,6 +17,7 @@ Usage::
     core.stats                     # BridgeStats (the BridgeStatus counters)
     core.joint_positions           # {joint: rad}: ticks present positions, or for
                                    # morphogear the last goals the firmware acknowledged
+    core.joint_reading()           # JointReading: names, positions, velocities, loads
     core.request_torque(on, t); core.request_reboot(t)
 
 Goals merge (a message may carry a subset of joints). For ``morphogear`` a 0x01 frame is
@@ -163,6 +164,25 @@ class BridgeConfig:
         return self.params[name]
 
 
+#: A Dynamixel Protocol 1.0 load of this magnitude is the servo's maximum torque (the
+#: register's unit is about 0.1 % of it; bit 10, the direction, is the sign here).
+LOAD_FULL_SCALE = 1023
+
+
+@dataclass(frozen=True)
+class JointReading:
+    """What the firmware said about the joints, in the order of JOINT_NAMES (joints it
+    never reported are left out). ``velocity`` (rad/s) and ``load`` (signed fraction of
+    the servo's maximum torque, in the joint's direction) are empty when the profile
+    reports none for any joint, and NaN for a joint without a value yet: the convention
+    of sensor_msgs/JointState (arrays as long as ``names`` or empty)."""
+
+    names: tuple[str, ...]
+    position: tuple[float, ...]
+    velocity: tuple[float, ...]
+    load: tuple[float, ...]
+
+
 @dataclass
 class BridgeStats:
     """The counters of morphoarms_msgs/BridgeStatus, plus what the firmware reports."""
@@ -182,6 +202,8 @@ class BridgeStats:
     servo_errors: dict[int, int] = field(default_factory=dict)
     #: ticks only: times the firmware watchdog had turned torque off (start-up replayed).
     watchdog_trips: int = 0
+    #: morphogear only: loads beyond the register's range (+-1023), reported as unknown.
+    loads_out_of_range: int = 0
 
     def as_dict(self) -> dict[str, Any]:
         return {f.name: getattr(self, f.name) for f in fields(self)}
@@ -205,10 +227,14 @@ class BridgeCore:
         self.limits = config.limits
         self.stats = BridgeStats()
         self.joint_positions: dict[str, float] = {}
-        self.joint_efforts: dict[str, float] = {}
+        #: ticks: rad/s between the two latest STATUS replies (their arrival times).
+        self.joint_velocities: dict[str, float] = {}
+        #: morphogear: the upper arms' loads, signed fraction of the maximum torque.
+        self.joint_loads: dict[str, float] = {}
+        self._position_time: float | None = None
         #: (command byte, time sent, time acknowledged) of the latest acknowledged frames.
         self.recent_acks: deque[tuple[int, float, float]] = deque(maxlen=256)
-        #: Increments whenever joint_positions / joint_efforts change.
+        #: Increments whenever joint_positions / joint_velocities / joint_loads change.
         self.joint_state_version = 0
         self.firmware_flags = 0
         self.started = False
@@ -356,6 +382,19 @@ class BridgeCore:
     def goals(self) -> dict[str, float]:
         return dict(self._goals)
 
+    def joint_reading(self) -> JointReading:
+        """The joints as last reported (see :class:`JointReading`): ``ticks`` has present
+        positions and velocities from consecutive ones, no load; ``morphogear`` has the
+        acknowledged goals, no velocity (goals are not measurements), the upper arms' loads
+        (NaN for the other joints until a torque reply came)."""
+        positions = self.joint_positions
+        names = tuple(n for n in JOINT_NAMES if n in positions)
+        nan = math.nan
+        velocity = tuple(self.joint_velocities.get(n, nan) for n in names) \
+            if self.profile == "ticks" else ()
+        load = tuple(self.joint_loads.get(n, nan) for n in names) if self.joint_loads else ()
+        return JointReading(names, tuple(positions[n] for n in names), velocity, load)
+
     # -- internals ----------------------------------------------------------------------
     def _new_decoder(self) -> None:
         self._base_checksum = self.stats.checksum_errors
@@ -487,7 +526,13 @@ class BridgeCore:
             self.joint_state_version += 1
         if frame.cmd == morphogear.READ_TORQUES and len(frame.data) == 32:
             for name, load in morphogear.upper_arm_loads(frame, self.config.morphogear).items():
-                self.joint_efforts[name] = float(load)
+                if abs(load) > LOAD_FULL_SCALE:
+                    self.stats.loads_out_of_range += 1
+                    self.joint_loads[name] = math.nan
+                else:
+                    # The upper arm's angle and its servo value grow together (value = c +
+                    # angle), so a positive load pushes the joint positive.
+                    self.joint_loads[name] = morphogear.upper_arm_sign() * load / LOAD_FULL_SCALE
             self.joint_state_version += 1
 
     def _on_status(self, frame: Frame, t: float) -> None:
@@ -512,7 +557,15 @@ class BridgeCore:
         self.stats.firmware_rx_errors = status.rx_errors
         self.stats.servo_errors = {i + 1: e for i, e in enumerate(status.errors) if e}
         by_id = self.config.ticks.by_id
+        previous, dt = self.joint_positions, None
+        if self._position_time is not None and t > self._position_time:
+            dt = t - self._position_time
+        positions = {}
         for index, tick in enumerate(status.present):
             calibration = by_id[index + 1]
-            self.joint_positions[calibration.joint] = calibration.to_angle(tick)
+            positions[calibration.joint] = angle = calibration.to_angle(tick)
+            if dt is not None and calibration.joint in previous:
+                self.joint_velocities[calibration.joint] = (angle - previous[calibration.joint]) / dt
+        self.joint_positions = positions
+        self._position_time = t
         self.joint_state_version += 1

@@ -238,6 +238,11 @@ def startup_frames(calibration: MorphogearCalibration, mx_speed: int = MX_SPEED_
             (0.5, encode_frame(TORQUE_ENABLE))]
 
 
+def upper_arm_sign() -> int:
+    """+1: an upper arm's servo value grows with its angle (value = c + angle)."""
+    return _MX_SIGNS["upper_arm"]
+
+
 def upper_arm_loads(frame: Frame, calibration: MorphogearCalibration) -> dict[str, int]:
     """Signed upper-arm loads from a 32-byte 0x04 reply, by joint name."""
     return {joint_name(limb, "upper_arm"): struct.unpack_from("<h", frame.data, offset)[0]

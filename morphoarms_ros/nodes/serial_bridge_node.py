@@ -13,7 +13,6 @@ turn (the thread is woken on a real clock). ROS callbacks reach the core under a
 from __future__ import annotations
 
 import dataclasses
-import math
 import sys
 import threading
 import time
@@ -23,12 +22,13 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 
-from firmware_bridge.joints import JOINT_NAMES, LimitError
+from firmware_bridge.joints import LimitError
 from firmware_bridge.link import PARAMETERS, BridgeConfig, BridgeCore
 from firmware_bridge.params import JOINT_LIMIT_PARAMS
 from firmware_bridge.transport import Backoff, Transport, TransportError
 from morphoarms_msgs.msg import BridgeStatus
 from morphoarms_ros import topics
+from morphoarms_ros.description.joint_states import joint_state_values
 from morphoarms_ros.node_runtime import run_node
 from morphoarms_ros.nodes.diagnostics import diagnostic_array
 from morphoarms_ros.ros_params import declare_parameters
@@ -140,6 +140,7 @@ class SerialBridgeNode(Node):
             extra = {"firmware_rejected": stats.firmware_rejected,
                      "firmware_rx_errors": stats.firmware_rx_errors,
                      "watchdog_trips": stats.watchdog_trips,
+                     "loads_out_of_range": stats.loads_out_of_range,
                      "servo_errors": stats.servo_errors}
         msg.header.stamp = self.get_clock().now().to_msg()
         return msg, extra
@@ -166,12 +167,10 @@ class SerialBridgeNode(Node):
             if version == self._published_version:
                 return
             self._published_version = version
-            positions = dict(self.core.joint_positions)
-            efforts = dict(self.core.joint_efforts)
-        names = [n for n in JOINT_NAMES if n in positions]
-        msg = JointState(name=names, position=[positions[n] for n in names])
-        if efforts:
-            msg.effort = [efforts.get(n, math.nan) for n in names]
+            reading = self.core.joint_reading()
+        values = joint_state_values(reading)  # REP 103: rad, rad/s, N m
+        msg = JointState(name=list(values.names), position=list(values.position),
+                         velocity=list(values.velocity), effort=list(values.effort))
         msg.header.stamp = self.get_clock().now().to_msg()
         self._joint_states.publish(msg)
 
