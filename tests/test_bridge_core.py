@@ -202,3 +202,58 @@ def test_torque_requests_do_not_queue_up():
     frames = [f for f in core.startup(0.0) if f[2] == ticks.TORQUE]
     # The start-up's torque on, then the one request left: the latest (on).
     assert [f[5] for f in frames] == [1, 1]
+
+
+# --- /joint_states in REP 103 units (docs/bridge.md, "Joint states") -----------------------
+def test_ticks_reading_has_positions_and_velocities_from_consecutive_statuses():
+    from morphoarms_ros.description.joint_states import joint_state_values
+
+    zero = [CONFIG.ticks.by_id[i].to_ticks(0.0) for i in range(1, 17)]
+    moved = list(zero)
+    moved[0] += 10  # front_shoulder, id 1
+    # Answer real frames: a heartbeat sent at each time, acknowledged by a STATUS.
+    core = BridgeCore("ticks", CONFIG)
+    core.startup(0.0)
+    core.due_frames(0.0)
+    readings = []
+    for t, present in ((1.0, zero), (1.5, moved)):
+        frame = core.due_frames(t)[-1]
+        core.on_reply_bytes(ticks.encode_status(frame[3], ticks.FLAG_TORQUE_ON, 0, present, [0] * 16), t)
+        readings.append(core.joint_reading())
+    first, second = readings
+    assert first.names[0] == "front_shoulder" and len(first.names) == 16
+    assert all(math.isnan(v) for v in first.velocity) and first.load == ()
+    step = CONFIG.ticks.joints["front_shoulder"].to_angle(zero[0] + 10)
+    assert second.position[0] == pytest.approx(step)
+    assert second.velocity[0] == pytest.approx(step / 0.5)
+    assert second.velocity[1:] == (0.0,) * 15
+    values = joint_state_values(second)
+    assert values.effort == () and values.velocity == second.velocity
+
+
+def test_morphogear_loads_become_newton_metres_through_the_stall_torque():
+    from morphoarms_ros.description.joint_states import joint_state_values, stall_torques
+
+    core = BridgeCore("morphogear", CONFIG)
+    sim = Stm32Sim("morphogear")
+    core.set_goals(stance_pose(), 0.0)
+    core.startup(0.0)
+    run(core, sim, 0.0, 1.2)
+    reading = core.joint_reading()
+    assert reading.velocity == ()  # acknowledged goals, not measurements
+    loads = [0] * 16
+    for slot, offset in enumerate(morphogear.UPPER_ARM_LOAD_OFFSETS):
+        loads[offset // 2] = (1023, -512, 0, 2000)[slot]  # 2000: beyond the register
+    core._fifo.clear()
+    core._record(morphogear.encode_frame(morphogear.READ_TORQUES), morphogear.READ_TORQUES, 2.0)
+    core.on_reply_bytes(morphogear.torque_reply(loads), 2.0)
+    values = joint_state_values(core.joint_reading())
+    effort = dict(zip(values.names, values.effort))
+    limbs = CONFIG.morphogear.limb_of_slot
+    assert effort[f"{limbs[0]}_upper_arm"] == pytest.approx(8.4)  # MX-106 stall torque
+    assert effort[f"{limbs[1]}_upper_arm"] == pytest.approx(-512 / 1023 * 8.4)
+    assert effort[f"{limbs[2]}_upper_arm"] == 0.0
+    assert math.isnan(effort[f"{limbs[3]}_upper_arm"]) and core.stats.loads_out_of_range == 1
+    assert math.isnan(effort["front_shoulder"]) and len(values.effort) == len(values.names)
+    for name, value in effort.items():
+        assert math.isnan(value) or abs(value) <= stall_torques()[name]

@@ -136,6 +136,10 @@ def test_declare_parameters_takes_an_integer_for_a_float_and_warns_of_unknown_na
     ("gait_node", ["-p", "use_sim_time:=abc"],
      "error: Trying to set parameter 'use_sim_time' to 'abc'"),
     ("serial_bridge_node", ["--bogus"], "error: cannot start: unknown ROS arguments ['--bogus']"),
+    ("tf_publisher_node", ["-p", "scene:=moon"],
+     "error: tf_publisher_node: scene 'moon' is not one of paper_task, none"),
+    ("tf_publisher_node", ["-p", "robot_description:=<robot"],
+     "error: the URDF is not valid XML"),
 ])
 def test_a_node_started_with_a_wrong_parameter_says_one_line(node, args, expected):
     result = subprocess.run([console_script(node), "--ros-args", *args], capture_output=True,
