@@ -174,3 +174,23 @@ def test_command_reports_a_bad_config_in_one_sentence(tmp_path):
     result = run_cli("--format", "mjcf", env=dict(os.environ, MORPHOARMS_CONFIG_DIR=str(tmp_path)))
     assert result.returncode == 2
     assert "cannot build the robot description" in result.stderr and "Traceback" not in result.stderr
+
+
+def test_root_link_has_no_inertia_and_the_body_mass_sits_on_a_fixed_child(urdf):
+    """KDL (robot_state_publisher) refuses an inertia on the root link."""
+    assert urdf.robot.links[0].name == "base_link" and urdf.link_map["base_link"].inertial is None
+    joint = urdf.joint_map["base_inertia_joint"]
+    assert (joint.type, joint.parent, joint.child) == ("fixed", "base_link", "base_inertia")
+    assert urdf.link_map["base_inertia"].inertial.mass == pytest.approx(MODEL.links[0].inertial.mass)
+
+
+def test_gripper_limits_equal_the_mjcf_hard_stop_and_the_fingers_mimic(urdf):
+    mj = mujoco.MjModel.from_xml_string(to_mjcf(MODEL))
+    for limb in LIMBS:
+        for name in (joint_name(limb, "gripper"), f"{limb}_finger_b"):
+            joint = urdf.joint_map[name]
+            assert (joint.limit.lower, joint.limit.upper) == pytest.approx(
+                tuple(mj.jnt_range[mj.joint(name).id]), abs=1e-12)
+            assert joint.limit.lower == 0.0
+        mimic = urdf.joint_map[f"{limb}_finger_b"].mimic
+        assert mimic.joint == joint_name(limb, "gripper") and mimic.multiplier == 1.0
