@@ -8,3 +8,4 @@ tf_publisher_node:
     odom_frame: "odom"  # The kinematic estimate's frame (gait_node frame.odom)
     twin_frame: "twin/base_link"  # Frame of the twin's ground-truth body pose
     publish_odom: true  # odom -> base_link on /tf from /body_odom
+    robot_state: true  # /robot_description, the URDF on /tf_static and /tf (false: robot_state_publisher does it)

@@ -90,7 +90,8 @@ def test_the_launch_file_and_the_station_page_are_installed(colcon_workspace):
     spec.loader.exec_module(module)
     launches = module.processes(station=True, config_dir=share / "config")
     assert [launch.name for launch in launches] == ["serial_bridge_node", "gait_node", "gesture_node",
-                                                   "mocap_relay_node", "operator_station"]
+                                                   "mocap_relay_node", "tf_publisher_node",
+                                                   "operator_station"]
     for launch in launches:
         assert launch.params_files and all(path.is_file() for path in launch.params_files)
     site = sorted((colcon_workspace / "install/morphoarms_ros/lib").glob("python3*/site-packages"))[0]

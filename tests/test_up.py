@@ -61,7 +61,7 @@ def test_the_plan_starts_the_simulator_first_and_stops_the_bridge_after_its_feed
     launches = plan(Options(sim=True, station=True, profile="ticks", sim_link=link))
     names = [launch.name for launch in launches]
     assert names == [SIM_NAME, "serial_bridge_node", "gait_node", "gesture_node",
-                     "mocap_relay_node", "operator_station"]
+                     "mocap_relay_node", "tf_publisher_node", "operator_station"]
     stop_order = names[::-1]
     assert stop_order.index("serial_bridge_node") == len(names) - 2  # then only the simulator
     sim, bridge = launches[0], launches[1]
@@ -74,7 +74,7 @@ def test_the_plan_starts_the_simulator_first_and_stops_the_bridge_after_its_feed
                         "-p", f"serial_bridge_node:port:={link}"]
     # Without --station and --sim: the four robot nodes, nothing overridden.
     plain = plan(Options())
-    assert [launch.name for launch in plain] == names[1:5]
+    assert [launch.name for launch in plain] == names[1:6]
     assert all(not launch.overrides for launch in plain)
 
 
@@ -82,7 +82,8 @@ def test_with_physics_the_twin_node_is_the_simulator(tmp_path):
     link = str(tmp_path / "tty")
     launches = plan(Options(sim=True, physics=True, sim_link=link, profile="ticks"))
     assert [launch.name for launch in launches] == ["twin_node", "serial_bridge_node", "gait_node",
-                                                   "gesture_node", "mocap_relay_node"]
+                                                   "gesture_node", "mocap_relay_node",
+                                                   "tf_publisher_node"]
     assert launches[0].argv() == ["twin_node", "--ros-args", "-p", "twin_node:profile:=ticks",
                                   "-p", f"twin_node:link:={link}"]
     assert launches[1].overrides == {"profile": "ticks", "port": link}
@@ -109,12 +110,82 @@ def test_combinations_that_cannot_run_are_refused(options, message):
     {}, {"station": True}, {"sim": True, "profile": "ticks"}, {"port": "loop://", "profile": "morphogear"},
     {"sim": True, "physics": True, "station": True},
 ])
-def test_the_launch_file_starts_what_up_starts(kwargs):
+def test_the_launch_file_starts_what_up_starts(kwargs, tmp_path):
     launch_file = _launch_file()
-    link = launch_file.ARGUMENTS["sim_link"][0]
-    options = Options(sim_link=link if kwargs.get("sim") else None, **kwargs)
-    assert launch_file.processes(**kwargs) == plan(options)
-    assert set(launch_file.ARGUMENTS) >= {"sim", "physics", "profile", "port", "station"}
+    link = str(tmp_path / "tty")
+    options = Options(sim_link=link if kwargs.get("sim") else None,
+                      description_file=launch_file.DESCRIPTION_AS_PARAMETER, **kwargs)
+    assert launch_file.processes(sim_link=link, **kwargs) == plan(options)
+    assert set(launch_file.ARGUMENTS) >= {"sim", "physics", "profile", "port", "station",
+                                          "tf_publisher", "relay_port", "station_interface",
+                                          "station_port", "station_token_file", "respawn",
+                                          "respawn_delay"}
+
+
+# -- who puts the robot on /tf -------------------------------------------------------------
+def test_auto_uses_robot_state_publisher_where_installed_and_keeps_the_body_frames(tmp_path):
+    rsp = tmp_path / "lib/robot_state_publisher/robot_state_publisher"
+    description = str(tmp_path / "robot_description.yaml")
+    found = plan(Options(description_file=description), find_rsp=lambda: rsp)
+    by_name = {launch.name: launch for launch in found}
+    names = [launch.name for launch in found]
+    assert names.index("robot_state_publisher") == names.index("tf_publisher_node") - 1
+    assert by_name["robot_state_publisher"].argv() == [str(rsp), "--ros-args", "--params-file",
+                                                        description]
+    assert by_name["tf_publisher_node"].overrides == {"robot_state": False}
+    builtin = plan(Options(tf_publisher="builtin"), find_rsp=lambda: rsp)
+    assert "robot_state_publisher" not in [launch.name for launch in builtin]
+    assert {launch.name: launch for launch in builtin}["tf_publisher_node"].overrides == {}
+    absent = plan(Options(), find_rsp=lambda: None)
+    assert [launch.name for launch in absent] == [launch.name for launch in builtin]
+    with pytest.raises(ValueError, match="robot_state_publisher is not installed"):
+        plan(Options(tf_publisher="robot_state_publisher"), find_rsp=lambda: None)
+    with pytest.raises(ValueError, match="unknown TF publisher"):
+        plan(Options(tf_publisher="tf2"))
+
+
+def test_robot_state_publisher_gets_the_description_as_a_params_file():
+    import yaml as pyyaml
+
+    from morphoarms_ros.bringup.table import robot_description_params
+    from morphoarms_ros.description.tf_tree import default_urdf
+
+    document = pyyaml.safe_load(robot_description_params(default_urdf()))
+    assert document["robot_state_publisher"]["ros__parameters"]["robot_description"] == default_urdf()
+
+
+def test_the_launch_arguments_reach_the_nodes_and_wrong_ones_are_one_sentence():
+    launch_file = _launch_file()
+    assert launch_file.node_parameters({"relay_port": "51002", "station_port": "0",
+                                        "station_interface": "0.0.0.0",
+                                        "station_allow_remote": "true",
+                                        "station_token_file": "/etc/token"}) == {
+        "mocap_relay_node": {"port": 51002},
+        "operator_station": {"port": 0, "interface": "0.0.0.0", "allow_remote": True,
+                             "token_file": "/etc/token"}}
+    assert launch_file.node_parameters({name: d for name, (d, _) in launch_file.ARGUMENTS.items()}) == {}
+    with pytest.raises(ValueError, match="relay_port:=x is not a port number"):
+        launch_file.node_parameters({"relay_port": "x"})
+    with pytest.raises(ValueError, match="outside"):
+        launch_file.node_parameters({"station_port": "70000"})
+    # up's first restart comes after the supervisor's backoff_min: launch's respawn too.
+    from morphoarms_ros.bringup.supervisor import Policy
+
+    assert float(launch_file.ARGUMENTS["respawn_delay"][0]) == Policy().backoff_min
+    assert launch_file.respawn_delay("2") == 2.0
+    with pytest.raises(ValueError, match="respawn_delay"):
+        launch_file.respawn_delay("soon")
+
+
+def test_physics_without_mujoco_is_a_clear_error_in_the_launch_file(monkeypatch):
+    import importlib.util as util
+
+    launch_file = _launch_file()
+    launch_file.check_physics(False)
+    real = util.find_spec
+    monkeypatch.setattr(util, "find_spec", lambda name, *a: None if name == "mujoco" else real(name, *a))
+    with pytest.raises(RuntimeError, match="physics:=true needs MuJoCo"):
+        launch_file.check_physics(True)
 
 
 def test_error_sentence_names_the_cause():
@@ -184,8 +255,8 @@ def test_up_restarts_a_dead_node_and_stops_everything_in_order(tmp_path):
             proc.wait()
     text = out.text()
     stops = re.findall(r"stopping (\w+)", text)
-    assert stops == ["operator_station", "mocap_relay_node", "gesture_node", "gait_node",
-                     "serial_bridge_node", "stm32_sim"], text
+    assert stops == ["operator_station", "tf_publisher_node", "mocap_relay_node", "gesture_node",
+                     "gait_node", "serial_bridge_node", "stm32_sim"], text
     assert text.strip().endswith("all stopped"), text
     assert "Traceback" not in text, text
     # Every log line is prefixed by its process.

@@ -18,6 +18,11 @@
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>morphoarms_msgs</exec_depend>
+  <!-- tf_publisher_node: /tf, /tf_static, the scene markers -->
+  <exec_depend>tf2_msgs</exec_depend>
+  <exec_depend>visualization_msgs</exec_depend>
+  <!-- the URDF's joints on /tf on a ROS install (tf_publisher:=auto|robot_state_publisher) -->
+  <exec_depend>robot_state_publisher</exec_depend>
   <!-- launch/morphoarms.launch.py -->
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>

@@ -8,13 +8,18 @@ runs the torque handling) and the STM32 simulator after the bridge.
 """
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Mapping
+from typing import Callable, Mapping
 
 from morphoarms_ros import config
 
 PROFILES = ("morphogear", "ticks")
+#: Who puts the robot on /tf: ``auto`` is robot_state_publisher where it is installed (a
+#: ROS install), else ``builtin`` (tf_publisher_node, as with the PyPI wheels).
+TF_PUBLISHERS = ("auto", "builtin", "robot_state_publisher")
+RSP_NAME = "robot_state_publisher"
 
 
 @dataclass(frozen=True)
@@ -40,6 +45,10 @@ NODES: tuple[NodeEntry, ...] = (
     NodeEntry("gait_node", "gait_node", ("robot.yaml", "gait.yaml"), "gait and manipulator"),
     NodeEntry("gesture_node", "gesture_node", ("gestures.yaml",), "virtual joysticks"),
     NodeEntry("mocap_relay_node", "mocap_relay_node", ("mocap.yaml",), "tracker UDP -> hand poses"),
+    # The robot on /tf: the URDF's joints (unless robot_state_publisher does them), the
+    # body in odom and the world, the scene's markers.
+    NodeEntry("tf_publisher_node", "tf_publisher_node", ("tf_publisher.yaml",),
+              "robot_description, /tf, /tf_static, scene markers"),
     NodeEntry("operator_station", "operator_station", ("station.yaml",), "the browser station",
               flag="station"),
 )
@@ -59,6 +68,10 @@ class Options:
     station: bool = False
     #: Where the simulator's pty symlink goes (``up`` makes a folder of its own for it).
     sim_link: str | None = None
+    tf_publisher: str = "auto"
+    #: With robot_state_publisher: the params file holding robot_description (``up`` writes
+    #: it, :func:`robot_description_params`, into its run folder).
+    description_file: str | None = None
 
     def check(self) -> None:
         """Raise ValueError with one sentence for a combination that cannot run."""
@@ -70,6 +83,9 @@ class Options:
             raise ValueError("--port and --sim exclude each other (--sim makes its own port)")
         if self.sim and not self.sim_link:
             raise ValueError("--sim needs a place for the simulator's pty link")
+        if self.tf_publisher not in TF_PUBLISHERS:
+            raise ValueError(f"unknown TF publisher {self.tf_publisher!r}; expected one of "
+                             f"{', '.join(TF_PUBLISHERS)}")
 
 
 @dataclass(frozen=True)
@@ -107,9 +123,43 @@ def selected_nodes(options: Options) -> list[NodeEntry]:
     return [n for n in NODES if n.flag is None or getattr(options, n.flag)]
 
 
-def plan(options: Options, config_dir: Path | None = None) -> list[Launch]:
+def find_robot_state_publisher() -> Path | None:
+    """robot_state_publisher's executable in an ament prefix (AMENT_PREFIX_PATH, which a
+    sourced ROS install sets), or None."""
+    for prefix in filter(None, os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep)):
+        candidate = Path(prefix) / "lib" / RSP_NAME / RSP_NAME
+        if candidate.is_file() and os.access(candidate, os.X_OK):
+            return candidate
+    return None
+
+
+def robot_state_publisher_path(choice: str,
+                               find: Callable[[], Path | None] = find_robot_state_publisher) -> Path | None:
+    """The robot_state_publisher to run for ``choice`` (None: the built-in publisher);
+    ValueError when it is asked for and not installed."""
+    if choice == "builtin":
+        return None
+    found = find()
+    if found is None and choice == RSP_NAME:
+        raise ValueError("robot_state_publisher is not installed (on a ROS install: apt install "
+                         "ros-jazzy-robot-state-publisher and source it); the built-in publisher "
+                         "does the same: --tf-publisher builtin")
+    return found
+
+
+def robot_description_params(urdf: str) -> str:
+    """A ROS params file giving robot_state_publisher the URDF."""
+    import yaml
+
+    return yaml.safe_dump({RSP_NAME: {"ros__parameters": {"robot_description": urdf}}},
+                          default_style=None, width=1 << 20)
+
+
+def plan(options: Options, config_dir: Path | None = None,
+         find_rsp: Callable[[], Path | None] = find_robot_state_publisher) -> list[Launch]:
     """What to start, in start order, for these options."""
     options.check()
+    rsp = robot_state_publisher_path(options.tf_publisher, find_rsp)
     folder = Path(config_dir) if config_dir else config.config_dir()
     launches: list[Launch] = []
     bridge_overrides: dict[str, object] = {}
@@ -125,9 +175,16 @@ def plan(options: Options, config_dir: Path | None = None) -> list[Launch]:
                 "stm32-sim", "--profile", profile, "--link", str(options.sim_link))))
         sim_overrides = {"profile": profile, "link": str(options.sim_link)}
         bridge_overrides["port"] = str(options.sim_link)
+    tf_overrides: dict[str, object] = {}
     for entry in selected_nodes(options):
+        if entry.name == "tf_publisher_node" and rsp is not None:
+            if not options.description_file:
+                raise ValueError("robot_state_publisher needs a params file for robot_description")
+            launches.append(Launch(RSP_NAME, "node", str(rsp), (Path(options.description_file),)))
+            tf_overrides = {"robot_state": False}  # only the body frames and the markers
         files = tuple(folder / name for name in entry.params_files)
-        overrides = {"serial_bridge_node": bridge_overrides, TWIN_NAME: sim_overrides}.get(entry.name, {})
+        overrides = {"serial_bridge_node": bridge_overrides, TWIN_NAME: sim_overrides,
+                     "tf_publisher_node": tf_overrides}.get(entry.name, {})
         launches.append(Launch(entry.name, "node", entry.executable, files, dict(overrides)))
     return launches
 

@@ -9,7 +9,7 @@ import threading
 
 def register(subparsers) -> None:
     from morphoarms_ros.bringup.supervisor import Policy
-    from morphoarms_ros.bringup.table import PROFILES
+    from morphoarms_ros.bringup.table import PROFILES, TF_PUBLISHERS
 
     policy = Policy()
     parser = subparsers.add_parser(
@@ -31,6 +31,11 @@ def register(subparsers) -> None:
                         help="serial device or pyserial URL of the STM32 (default: config/bridge.yaml)")
     parser.add_argument("--station", action="store_true",
                         help="also serve the operator station (config/station.yaml; 127.0.0.1:8080)")
+    parser.add_argument("--tf-publisher", choices=TF_PUBLISHERS, default="auto", metavar="T",
+                        help="who puts the URDF on /robot_description and the joints on /tf: "
+                             "robot_state_publisher (a ROS install), builtin (tf_publisher_node), "
+                             "or auto, the first if installed; tf_publisher_node runs either way "
+                             "for odom -> base_link and the scene markers")
     parser.set_defaults(func=run)
 
 
@@ -78,15 +83,18 @@ def run(args: argparse.Namespace) -> int:
         print("up: --physics needs the physics twin (twin_node and mujoco), which this install "
               "does not have", file=sys.stderr)
         return 2
-    run_dir = Path(tempfile.mkdtemp(prefix="morphoarms-up-")) if args.sim else None
+    run_dir = Path(tempfile.mkdtemp(prefix="morphoarms-up-"))
     try:
         options = Options(sim=args.sim, physics=args.physics, profile=args.profile,
                           port=args.port, station=args.station,
-                          sim_link=str(run_dir / "ttyMORPHO") if run_dir else None)
+                          sim_link=str(run_dir / "ttyMORPHO") if args.sim else None,
+                          tf_publisher=args.tf_publisher,
+                          description_file=str(run_dir / "robot_description.yaml"))
         try:
             if args.port:
                 check_port(args.port)
             launches = plan(options)
+            write_description(launches, options)
             for launch in launches:
                 for path in launch.params_files:
                     if not path.is_file():
@@ -97,8 +105,18 @@ def run(args: argparse.Namespace) -> int:
             return 2
         return _supervise(launches, options)
     finally:
-        if run_dir is not None:
-            shutil.rmtree(run_dir, ignore_errors=True)
+        shutil.rmtree(run_dir, ignore_errors=True)
+
+
+def write_description(launches, options) -> None:
+    """robot_state_publisher's params file: the URDF of ``morphoarms description``."""
+    from pathlib import Path
+
+    from morphoarms_ros.bringup.table import RSP_NAME, robot_description_params
+    from morphoarms_ros.description.tf_tree import default_urdf
+
+    if any(launch.name == RSP_NAME for launch in launches):
+        Path(options.description_file).write_text(robot_description_params(default_urdf()))
 
 
 def _supervise(launches, options) -> int:

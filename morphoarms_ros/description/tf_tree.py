@@ -214,6 +214,8 @@ def _tf_publisher_parameters():
         ParamSpec("twin_frame", "twin/base_link", "Frame of the twin's ground-truth body pose",
                   read_only=True),
         ParamSpec("publish_odom", True, "odom -> base_link on /tf from /body_odom", read_only=True),
+        ParamSpec("robot_state", True, "/robot_description, the URDF's fixed joints on /tf_static "
+                  "and its joints on /tf (false: robot_state_publisher does that)", read_only=True),
     )
 
 

@@ -8,7 +8,8 @@ own nodes know of the body: odom -> base_link from ``/body_odom`` (gait_node's
 estimate), world -> ``twin_frame`` from ``/twin/body_pose`` (the physics twin's ground
 truth), world -> odom at the scene's start pose (latched), and the scene's ball and box
 on ``/scene_markers`` (visualization_msgs/MarkerArray, latched; the ball follows
-``/twin/ball_pose``). The transforms are computed by ``description.tf_tree``; a message
+``/twin/ball_pose``). With ``robot_state`` false it leaves the URDF to
+robot_state_publisher and publishes only the body frames and the scene. The transforms are computed by ``description.tf_tree``; a message
 that cannot be used (lengths that differ, a zero quaternion) is counted and logged.
 """
 from __future__ import annotations
@@ -81,19 +82,23 @@ class TfPublisherNode(Node):
         self._tf = self.create_publisher(TFMessage, topics.TF, 100)
         self._markers = self.create_publisher(MarkerArray, topics.SCENE_MARKERS, LATCHED)
         self._diagnostics = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
-        self.create_subscription(JointState, topics.JOINT_STATES, self._on_joint_states, 10)
+        robot_state = p["robot_state"]
+        if robot_state:
+            self.create_subscription(JointState, topics.JOINT_STATES, self._on_joint_states, 10)
         if p["publish_odom"]:
             self.create_subscription(Odometry, topics.BODY_ODOM, self._on_odom, 10)
         self.create_subscription(PoseStamped, topics.TWIN_BODY_POSE, self._on_twin_body, 10)
         self.create_subscription(PoseStamped, topics.TWIN_BALL_POSE, self._on_twin_ball, 10)
         self.create_timer(1.0, self._publish_diagnostics)
         stamp = self.get_clock().now().to_msg()
-        self._description.publish(String(data=self.urdf))
-        static = list(self.tree.static_transforms())
+        if robot_state:
+            self._description.publish(String(data=self.urdf))
+        static = list(self.tree.static_transforms()) if robot_state else []
         if self.scene is not None:
             static.append(scene_origin(self.scene, p["world_frame"], p["odom_frame"]))
             self._publish_markers(stamp)
-        self._static.publish(TFMessage(transforms=[transform_message(t, stamp) for t in static]))
+        if static:
+            self._static.publish(TFMessage(transforms=[transform_message(t, stamp) for t in static]))
         self.get_logger().info(f"{len(self.tree.links)} links, {len(static)} fixed transforms, "
                                f"{len(self.tree.actuated_joints)} actuated joints")
 
