@@ -24,6 +24,8 @@ CALIBRATE_NEUTRAL = "/gesture/calibrate_neutral"
 BRIDGE_TORQUE = "/bridge/torque"
 BRIDGE_REBOOT = "/bridge/reboot"
 
-#: The topics a session recording holds (``morphoarms record`` and the Pi's ros2 bag line).
+#: The topics a session recording holds (``morphoarms record`` and the Pi's ros2 bag line):
+#: the pipeline's, and what shows the robot in RViz or Foxglove.
 SESSION_TOPICS = (HAND_POSE["left"], HAND_POSE["right"], GESTURE_COMMANDS, GAIT_STATUS,
-                  JOINT_COMMANDS, JOINT_STATES, BODY_POSE, BRIDGE_STATUS)
+                  JOINT_COMMANDS, JOINT_STATES, BODY_POSE, BRIDGE_STATUS,
+                  ROBOT_DESCRIPTION, TF, TF_STATIC, SCENE_MARKERS)

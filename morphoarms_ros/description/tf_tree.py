@@ -20,7 +20,6 @@ import math
 from dataclasses import dataclass
 from typing import Iterable, Mapping
 
-from morphoarms_ros.mocap.rotations import quaternion_multiply
 from morphoarms_ros.station.robot_model import ModelError, parse_urdf
 
 Quat = tuple[float, float, float, float]  # x, y, z, w
@@ -56,6 +55,17 @@ def axis_angle_quaternion(axis: Iterable[float], angle: float) -> Quat:
         raise ModelError("a joint axis is the zero vector")
     s = math.sin(angle / 2) / norm
     return (x * s, y * s, z * s, math.cos(angle / 2))
+
+
+def quaternion_multiply(a: Quat, b: Quat) -> Quat:
+    """The Hamilton product a * b of (x, y, z, w) quaternions: mocap.rotations has the
+    same, but importing it loads scipy (1.4 s here), which a recording does not need."""
+    ax, ay, az, aw = a
+    bx, by, bz, bw = b
+    return (aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+            aw * bw - ax * bx - ay * by - az * bz)
 
 
 def yaw_quaternion(yaw: float) -> Quat:

@@ -245,11 +245,16 @@ class CoreRecorder:
         self.store = session_typestore()
         self.T = self.store.types
         self.start_ns = start_ns
+        from morphoarms_ros.session.robot_topics import RobotTopics
+
         self.writer = BagWriter(Path(out), storage)
         for topic in (topics.HAND_POSE["left"], topics.HAND_POSE["right"], topics.GESTURE_COMMANDS,
-                      topics.GAIT_STATUS, topics.JOINT_COMMANDS, topics.BODY_POSE):
+                      topics.GAIT_STATUS, topics.JOINT_COMMANDS, topics.JOINT_STATES,
+                      topics.BODY_POSE):
             self.writer.add_topic(topic, SESSION_TYPES[topic], [default_qos(depth=10)])
         self._status_key = None
+        self.robot = RobotTopics(self.writer)
+        self.robot.start(start_ns)
 
     def _ns(self, t: float) -> int:
         return self.start_ns + int(round(t * 1e9))
@@ -301,6 +306,21 @@ class CoreRecorder:
                 orientation=T["geometry_msgs/msg/Quaternion"](
                     x=0.0, y=0.0, z=math.sin(pose.yaw / 2), w=math.cos(pose.yaw / 2))))
         self.writer.write_message(topics.BODY_POSE, self._ns(t), body)
+        q = body.pose.orientation
+        self.robot.body(self._ns(t), self._ns(t), "odom", "base_link", (pose.x, pose.y, pose.z),
+                        (q.x, q.y, q.z, q.w))
+
+    def joint_states(self, t: float, values) -> None:
+        """/joint_states as serial_bridge_node publishes it (REP 103 values), and its /tf."""
+        import numpy as np
+
+        msg = self.T["sensor_msgs/msg/JointState"](
+            header=self._header(t), name=list(values.names),
+            position=np.array(values.position, dtype=np.float64),
+            velocity=np.array(values.velocity, dtype=np.float64),
+            effort=np.array(values.effort, dtype=np.float64))
+        self.writer.write_message(topics.JOINT_STATES, self._ns(t), msg)
+        self.robot.joints(self._ns(t), self._ns(t), values.names, values.position)
 
     def close(self) -> None:
         self.writer.close()
@@ -429,6 +449,7 @@ class CorePipeline:
         self.bridge = BridgeCore(self.profile, self.bridge_config)
         self.stm32 = Stm32Sim(self.profile)
         self._connected = False
+        self._states_recorded = -1
         self.grid = TimerGrid((gesture_params.get("state_period", STATE_PERIOD.default),
                                self.gait.control_period, self.gait.status_period,
                                1.0 / self.bridge_config["write_rate"]))
@@ -466,6 +487,11 @@ class CorePipeline:
             self._write(b"".join(self.bridge.startup(t)), t)
             return
         self._write(self.bridge.step(t, self.stm32.output(t)), t)
+        if self.recorder is not None and self.bridge.joint_state_version != self._states_recorded:
+            from morphoarms_ros.description.joint_states import joint_state_values
+
+            self._states_recorded = self.bridge.joint_state_version  # as the node publishes
+            self.recorder.joint_states(t, joint_state_values(self.bridge.joint_reading()))
 
     def _write(self, data: bytes, t: float) -> None:
         if data:

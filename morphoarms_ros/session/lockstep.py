@@ -176,6 +176,11 @@ class _Recording:
         self.hand_topics = dict(hand_topics)
         for topic in list(topics.HAND_POSE.values()) + list(RECORD_TOPICS):
             self.writer.add_topic(topic, SESSION_TYPES[topic], [default_qos(depth=10)])
+        from morphoarms_ros.session.robot_topics import RobotTopics
+
+        # What tf_publisher_node would publish from these outputs (it does not run here).
+        self.robot = RobotTopics(self.writer)
+        self.robot.start(start_ns)
 
     def pose(self, hand: str, log_ns: int, raw: bytes) -> None:
         self.writer.write(topics.HAND_POSE[hand], log_ns, raw)
@@ -190,7 +195,18 @@ class _Recording:
             message.header = self.types["std_msgs/msg/Header"](
                 stamp=self.types["builtin_interfaces/msg/Time"](sec=sec, nanosec=nanosec),
                 frame_id=header.frame_id)
-        self.writer.write_message(topic, self.start_ns + t_ns, message)
+        log_ns = self.start_ns + t_ns
+        self.writer.write_message(topic, log_ns, message)
+        if topic == topics.JOINT_STATES:
+            stamp = message.header.stamp
+            self.robot.joints(log_ns, stamp.sec * 10**9 + stamp.nanosec, message.name,
+                              message.position)
+        elif topic == topics.BODY_POSE:
+            stamp, pose = message.header.stamp, message.pose
+            self.robot.body(log_ns, stamp.sec * 10**9 + stamp.nanosec, message.header.frame_id,
+                            "base_link", (pose.position.x, pose.position.y, pose.position.z),
+                            (pose.orientation.x, pose.orientation.y, pose.orientation.z,
+                             pose.orientation.w))
 
     def close(self) -> None:
         self.writer.close()

@@ -5,6 +5,7 @@ import importlib
 from typing import Any
 
 from morphoarms_ros import topics
+from morphoarms_ros.session.robot_topics import ROBOT_TYPES
 
 POSE = "geometry_msgs/msg/PoseStamped"
 JOINT_STATE = "sensor_msgs/msg/JointState"
@@ -18,6 +19,7 @@ SESSION_TYPES: dict[str, str] = {
     topics.JOINT_STATES: JOINT_STATE,
     topics.BODY_POSE: POSE,
     topics.BRIDGE_STATUS: "morphoarms_msgs/msg/BridgeStatus",
+    **ROBOT_TYPES,
 }
 assert set(SESSION_TYPES) == set(topics.SESSION_TOPICS)
 

@@ -1,0 +1,129 @@
+"""Bags that show the robot: a ``replay --record`` (core and lockstep) holds /tf,
+/tf_static, /robot_description, /joint_states and /scene_markers beside the pipeline's
+topics, read back with readers nobody here wrote (``mcap`` + ``mcap-ros2-support``); the
+report does not change when recording."""
+from __future__ import annotations
+
+import glob
+import math
+from collections import Counter
+from pathlib import Path
+
+import pytest
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+
+from firmware_bridge.joints import LIMB_KINDS, LIMBS, joint_name
+from morphoarms_ros.cli import main as morphoarms
+from morphoarms_ros.description import model_from_config
+from morphoarms_ros.description.joint_states import stall_torques
+from morphoarms_ros.description.tf_tree import IDENTITY, Transform, compose
+from morphoarms_ros.kinematics import forward_kinematics
+from morphoarms_ros.session.core_replay import replay_core, settings_for_bag
+from morphoarms_ros.session.report import SessionReport
+from morphoarms_ros.session.scripted import (SHORT_SESSION, SHORT_SESSION_PARAMS,
+                                             write_scripted_session)
+
+ROBOT_TOPICS = {"/tf": "tf2_msgs/msg/TFMessage", "/tf_static": "tf2_msgs/msg/TFMessage",
+                "/robot_description": "std_msgs/msg/String",
+                "/joint_states": "sensor_msgs/msg/JointState",
+                "/scene_markers": "visualization_msgs/msg/MarkerArray"}
+GEOMETRY = model_from_config().geometry
+
+
+@pytest.fixture(scope="module")
+def bag(tmp_path_factory) -> Path:
+    return write_scripted_session(tmp_path_factory.mktemp("session") / "bag", SHORT_SESSION,
+                                  rate=50, duration=21, noise=0.001, **SHORT_SESSION_PARAMS)
+
+
+def read_mcap(folder: Path) -> tuple[dict[str, str], dict[str, list]]:
+    """{topic: schema name} and {topic: [(log time, decoded message)]}, every message
+    decoded through its channel's stored ros2msg schema."""
+    [path] = glob.glob(str(folder / "*.mcap"))
+    schemas: dict[str, str] = {}
+    messages: dict[str, list] = {}
+    with open(path, "rb") as stream:
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        summary = reader.get_summary()
+        for channel in summary.channels.values():
+            schema = summary.schemas[channel.schema_id]
+            assert (channel.message_encoding, schema.encoding) == ("cdr", "ros2msg")
+            schemas[channel.topic] = schema.name
+        for _, channel, message, decoded in reader.iter_decoded_messages():
+            messages.setdefault(channel.topic, []).append((message.log_time, decoded))
+    return schemas, messages
+
+
+def check_robot_bag(folder: Path) -> None:
+    schemas, messages = read_mcap(folder)
+    for topic, msgtype in ROBOT_TOPICS.items():
+        assert schemas.get(topic) == msgtype, (topic, schemas)
+        assert messages.get(topic), f"no {topic} in {folder}"
+    assert set(messages) == set(schemas)  # every channel's messages decoded
+    assert messages["/robot_description"][0][1].data.startswith("<?xml")
+    static = {t.child_frame_id: t for t in messages["/tf_static"][0][1].transforms}
+    assert {"base_inertia", "front_tip", "odom"} <= set(static)
+    assert {m.ns for m in messages["/scene_markers"][0][1].markers} == {"ball", "box"}
+    # Each joint effort within its servo's stall torque (NaN: not reported).
+    torques = stall_torques()
+    known = 0
+    for _, state in messages["/joint_states"]:
+        assert len(state.effort) in (0, len(state.name))
+        for name, effort in zip(state.name, state.effort):
+            if not math.isnan(effort):
+                assert abs(effort) <= torques[name], (name, effort)
+                known += 1
+    assert known > 0  # the morphogear profile reports the upper arms' loads
+    # The last /joint_states and the /tf stamped with it put the tips where kinematics.py does.
+    state = messages["/joint_states"][-1][1]
+    stamp = (state.header.stamp.sec, state.header.stamp.nanosec)
+    moving = {}
+    for _, tf in messages["/tf"]:
+        for t in tf.transforms:
+            if (t.header.stamp.sec, t.header.stamp.nanosec) == stamp and t.header.frame_id != "odom":
+                moving[t.child_frame_id] = t
+    assert len(moving) == 20  # the 16 joints and the 4 fingers that mimic the grippers
+    frames = {**static, **moving}
+    pose = dict(zip(state.name, state.position))
+    for limb in LIMBS:
+        chain, frame = [], f"{limb}_tip"
+        while frame != "base_link":
+            t = frames[frame]
+            tr, q = t.transform.translation, t.transform.rotation
+            chain.append(Transform(t.header.frame_id, frame, (tr.x, tr.y, tr.z), (q.x, q.y, q.z, q.w)))
+            frame = t.header.frame_id
+        total = Transform("base_link", "base_link", (0.0, 0.0, 0.0), IDENTITY)
+        for t in reversed(chain):
+            total = compose(total, t)
+        expected = forward_kinematics(limb, [pose[joint_name(limb, k)] for k in LIMB_KINDS], GEOMETRY)
+        assert max(abs(a - b) for a, b in zip(total.translation, expected)) < 1e-6
+    odom = [t for _, tf in messages["/tf"] for t in tf.transforms if t.header.frame_id == "odom"]
+    assert odom and odom[-1].child_frame_id == "base_link"
+    assert len(odom) == len(messages["/body_pose"])
+
+
+def test_a_core_replay_record_shows_the_robot_and_keeps_the_report(bag, tmp_path, capsys):
+    plain = replay_core(bag).report
+    out = tmp_path / "recorded"
+    assert morphoarms(["replay", str(bag), "--record", str(out), "--json", str(tmp_path / "r.json")]) == 0
+    capsys.readouterr()
+    check_robot_bag(out)
+    written = SessionReport.read(tmp_path / "r.json")
+    assert written.to_dict() | {"source": ""} == plain.to_dict() | {"source": ""}
+    # The recording replays to the same report (its extra topics are not inputs).
+    assert replay_core(out).report.to_dict() | {"source": ""} == plain.to_dict() | {"source": ""}
+
+
+@pytest.mark.ros
+def test_a_lockstep_replay_record_shows_the_robot_and_keeps_the_report(bag, tmp_path):
+    from morphoarms_ros.session.lockstep import replay_lockstep
+
+    settings = settings_for_bag(bag)
+    core = replay_core(bag, settings).report
+    out = tmp_path / "recorded"
+    ros = replay_lockstep(bag, settings, record=out, trace=False).report
+    assert ros.to_json().replace('"mode": "ros"', '"mode": "core"') == core.to_json()
+    check_robot_bag(out)
+    counts = Counter(topic for topic in read_mcap(out)[1])
+    assert "/bridge_status" in counts
