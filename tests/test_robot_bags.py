@@ -127,3 +127,40 @@ def test_a_lockstep_replay_record_shows_the_robot_and_keeps_the_report(bag, tmp_
     check_robot_bag(out)
     counts = Counter(topic for topic in read_mcap(out)[1])
     assert "/bridge_status" in counts
+
+
+@pytest.mark.ros
+def test_record_command_records_the_robot_topics_of_tf_publisher_node(tmp_path, ros_context):
+    import signal
+
+    from rclpy.duration import Duration
+    from sensor_msgs.msg import JointState
+
+    from helpers import console_script, process, spinning, wait_for
+    from morphoarms_ros.nodes.tf_publisher_node import TfPublisherNode
+
+    out = tmp_path / "rec"
+    publisher = TfPublisherNode(context=ros_context)
+    states = publisher.create_publisher(JointState, "/joint_states", 10)
+    latched = (publisher._description, publisher._static, publisher._markers)
+    with spinning(ros_context, publisher), \
+            process([console_script("morphoarms"), "record", str(out)]) as proc:
+        everything = latched + (publisher._tf, states)
+        assert wait_for(lambda: all(p.get_subscription_count() > 0 for p in everything), 30), \
+            proc.stdout
+        msg = JointState(name=["front_shoulder", "front_gripper"], position=[0.1, 0.5])
+        msg.header.stamp.sec = 5
+        states.publish(msg)
+        assert wait_for(lambda: publisher.published >= 1, 10)
+        for pub in everything:  # every sample acknowledged by the recorder before the stop
+            assert pub.wait_for_all_acked(Duration(seconds=30))
+        proc.send_signal(signal.SIGINT)
+        output, _ = proc.communicate(timeout=30)
+    assert proc.returncode == 0 and "Traceback" not in output, output
+    schemas, messages = read_mcap(out)
+    for topic in ("/robot_description", "/tf_static", "/scene_markers", "/tf", "/joint_states"):
+        assert schemas[topic] == ROBOT_TOPICS[topic] and messages[topic], (topic, output)
+    assert {t.child_frame_id for t in messages["/tf"][0][1].transforms} == {
+        "front_shoulder_link", "front_finger_a", "front_finger_b"}
+    meta = (out / "metadata.yaml").read_text()
+    assert "durability: transient_local" in meta  # the latched topics stay latched on replay
