@@ -27,6 +27,9 @@ setup(
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", sorted(str(p.relative_to(HERE)) for p in (HERE / "config").glob("*.yaml"))),
+        # The viewers' layouts: `rviz2 -d .../config/rviz/morphoarms.rviz`, Foxglove's import.
+        (f"share/{PACKAGE}/config/rviz", sorted(str(p.relative_to(HERE)) for p in (HERE / "config/rviz").glob("*.rviz"))),
+        (f"share/{PACKAGE}/config/foxglove", sorted(str(p.relative_to(HERE)) for p in (HERE / "config/foxglove").glob("*.json"))),
         # `ros2 launch morphoarms_ros morphoarms.launch.py`: built from bringup/table.py.
         (f"share/{PACKAGE}/launch", sorted(str(p.relative_to(HERE)) for p in (HERE / "launch").glob("*.launch.py"))),
     ],
