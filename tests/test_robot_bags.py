@@ -164,3 +164,21 @@ def test_record_command_records_the_robot_topics_of_tf_publisher_node(tmp_path, 
         "front_shoulder_link", "front_finger_a", "front_finger_b"}
     meta = (out / "metadata.yaml").read_text()
     assert "durability: transient_local" in meta  # the latched topics stay latched on replay
+
+
+@pytest.mark.slow
+def test_a_physics_replay_record_holds_the_twins_ground_truth(tmp_path):
+    from morphoarms_ros.twin.replay import replay_physics
+
+    short = write_scripted_session(tmp_path / "bag", SHORT_SESSION, rate=50, duration=4,
+                                   noise=0.001, **SHORT_SESSION_PARAMS)
+    out = tmp_path / "recorded"
+    run = replay_physics(short, record=out)
+    schemas, messages = read_mcap(out)
+    twin = [t for _, tf in messages["/tf"] for t in tf.transforms if t.child_frame_id == "twin/base_link"]
+    assert twin and twin[0].header.frame_id == "world"
+    body = run.twin.body()
+    last = twin[-1].transform.translation
+    assert abs(last.x - body.x) < 0.05 and abs(last.y - body.y) < 0.05  # where it ended
+    ball = messages["/scene_markers"][-1][1].markers[0]
+    assert ball.ns == "ball" and abs(ball.pose.position.x - run.twin.ball()[0]) < 1e-2

@@ -255,6 +255,9 @@ class CoreRecorder:
         self._status_key = None
         self.robot = RobotTopics(self.writer)
         self.robot.start(start_ns)
+        #: With --physics: the twin, whose ground truth goes beside each /joint_states.
+        self.twin = None
+        self._ball = None
 
     def _ns(self, t: float) -> int:
         return self.start_ns + int(round(t * 1e9))
@@ -321,6 +324,20 @@ class CoreRecorder:
             effort=np.array(values.effort, dtype=np.float64))
         self.writer.write_message(topics.JOINT_STATES, self._ns(t), msg)
         self.robot.joints(self._ns(t), self._ns(t), values.names, values.position)
+        if self.twin is not None:
+            self._twin_truth(self._ns(t))
+
+    def _twin_truth(self, ns: int) -> None:
+        """world -> twin/base_link, and the ball marker where the ball moved 1 mm or more
+        (what tf_publisher_node makes of twin_node's /twin/body_pose and /twin/ball_pose)."""
+        body = self.twin.body()
+        w, x, y, z = body.quat
+        self.robot.body(ns, ns, "world", "twin/base_link", (body.x, body.y, body.z), (x, y, z, w))
+        ball = self.twin.ball()
+        if ball is not None and (self._ball is None or
+                                 max(abs(a - b) for a, b in zip(ball, self._ball)) >= 1e-3):
+            self._ball = tuple(float(v) for v in ball)
+            self.robot.markers(ns, self._ball)
 
     def close(self) -> None:
         self.writer.close()
@@ -596,6 +613,8 @@ def replay_core(bag_path: str | Path, settings: ReplaySettings | None = None,
         pipeline = CorePipeline(settings, trace=trace, on_command=on_command, recorder=recorder)
         if physics is not None:
             physics.attach(pipeline)
+            if recorder is not None:
+                recorder.twin = physics.twin
         pipeline.start()
         count = 0
         end_ns = 0
