@@ -7,6 +7,8 @@ import glob
 import json
 import math
 import random
+import signal
+import subprocess
 import sys
 import threading
 from pathlib import Path
@@ -271,3 +273,52 @@ def test_body_frames_markers_and_bad_input(robot):
     probe.commands.publish(JointState())  # the bridge refuses it: nothing reaches /tf
     assert wait_for(lambda: publisher.rejected == 1, 10)
     assert 3 * 10**9 not in probe.tf
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_with_up_sim_running_tf_composes_to_the_forward_kinematics(ros_context, tmp_path):
+    """``morphoarms up --sim`` as processes (the simulator on a pty, the bridge, the gait
+    and tf_publisher_node): 20 random goals go through the wire and each /joint_states
+    that comes back, with its /tf and /tf_static, puts the tips where kinematics.py does
+    (the gait's idle stance goals interleave; every pose that arrives must compose)."""
+    from up_helpers import Output, free_ports_config, start_up
+
+    proc = start_up("--sim", "--profile", "ticks",
+                    env={"MORPHOARMS_CONFIG_DIR": str(free_ports_config(tmp_path))}, cwd=tmp_path)
+    out = Output(proc)
+    probe = Probe(ros_context)
+    try:
+        with spinning(ros_context, probe.node):
+            assert out.wait_for(r"\[up *\] running: "), out.text()
+            assert probe.wait(lambda: any(t.child == "front_tip" for t in probe.tf_static), 60), \
+                out.text()
+            static = {t.child: t for t in probe.tf_static}
+            rng = random.Random(20)
+            checked = []
+            for index in range(20):
+                goal = random_pose(rng)
+                with probe.lock:
+                    seen = len(probe.states)
+                probe.commands.publish(JointState(name=list(goal), position=list(goal.values())))
+
+                def fresh():
+                    return next((s for s in probe.states[seen:]
+                                 if len(s.name) == 16 and _stamp(s.header) in probe.tf
+                                 and (not checked or list(s.position) != checked[-1])), None)
+                assert probe.wait(lambda: fresh() is not None, 60), (index, out.text()[-2000:])
+                with probe.lock:
+                    state = fresh()
+                    moving = list(probe.tf[_stamp(state.header)])
+                transforms = dict(static)
+                transforms.update({t.child: t for t in moving})
+                assert tips_error(transforms, dict(zip(state.name, state.position))) < 1e-6, index
+                checked.append(list(state.position))
+            assert len(checked) == 20
+    finally:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=120)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
