@@ -1,7 +1,7 @@
 """Every node exits 0, without a traceback, on the first SIGINT or SIGTERM, 100 of 100 times.
 
-The four nodes start together (their start-up is not what is measured) while traffic
-flows into each (hand poses, gesture commands, joint commands, Vicon datagrams): a busy
+The nodes start together (their start-up is not what is measured) while traffic
+flows into each (hand poses, gesture commands, joint commands and states, Vicon datagrams): a busy
 executor is where the signal used to land mid-wait-set and fail. Each node is stopped in
 turn, at a different moment after it is up, so only one process shuts down at a time on
 a loaded machine, and every stop is held to the 2 s the issue asks for.
@@ -45,6 +45,7 @@ NODES = {
     "gesture_node": ([], "gestures:"),
     "gait_node": ([], "gait:"),
     "serial_bridge_node": (["-p", "port:=loop://"], "profile"),
+    "tf_publisher_node": ([], "fixed transforms"),
 }
 
 
@@ -90,7 +91,7 @@ class Started:
 
 @contextmanager
 def traffic():
-    """Inputs for all four nodes from a thread of this process, until the block ends."""
+    """Inputs for all the nodes from a thread of this process, until the block ends."""
     context = rclpy.Context()
     rclpy.init(context=context)
     node = rclpy.create_node("shutdown_traffic", context=context)
@@ -98,6 +99,7 @@ def traffic():
              for hand in ("left", "right")]
     gestures = node.create_publisher(GestureCommand, topics.GESTURE_COMMANDS, 10)
     joints = node.create_publisher(JointState, topics.JOINT_COMMANDS, 10)
+    states = node.create_publisher(JointState, topics.JOINT_STATES, 10)  # for tf_publisher_node
     stance = stance_pose()
     joint_msg = JointState(name=list(stance), position=list(stance.values()))
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -112,6 +114,7 @@ def traffic():
             for publisher in poses:
                 publisher.publish(pose)
             joints.publish(joint_msg)
+            states.publish(joint_msg)
             sock.sendto(build_vicon_datagram(count, [("left_glove", (0.0, 0.0, 1000.0), (0, 0, 0)),
                                                      ("right_glove", (0.0, 0.0, 1000.0), (0, 0, 0))]),
                         ("127.0.0.1", RELAY_PORT))
