@@ -238,6 +238,7 @@ def test_transforms_through_the_wire_compose_to_the_forward_kinematics(robot):
         transforms = dict(static)
         transforms.update({t.child: t for t in moving})
         assert tips_error(transforms, pose) < 1e-6, index
+        assert set(state.name) == set(publisher.tree.actuated_joints)  # the URDF's names
         # REP 103 on the same message: rad/s velocities (finite once two replies came),
         # no effort from the ticks profile (it reports no load).
         assert len(state.velocity) == 16 and list(state.effort) == []

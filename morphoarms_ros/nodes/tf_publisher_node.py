@@ -118,14 +118,17 @@ class TfPublisherNode(Node):
         self._send(self.tree.joint_transforms(dict(zip(msg.name, msg.position))), msg.header.stamp)
 
     def _on_odom(self, msg: Odometry) -> None:
-        self._pose(topics.BODY_ODOM, msg.header, msg.child_frame_id or "base_link", msg.pose.pose)
+        self._pose(topics.BODY_ODOM, msg.header, msg.child_frame_id or self.tree.root, msg.pose.pose,
+                   self._params["odom_frame"])
 
     def _on_twin_body(self, msg: PoseStamped) -> None:
-        self._pose(topics.TWIN_BODY_POSE, msg.header, self._params["twin_frame"], msg.pose)
+        self._pose(topics.TWIN_BODY_POSE, msg.header, self._params["twin_frame"], msg.pose,
+                   self._params["world_frame"])
 
-    def _pose(self, topic: str, header, child: str, pose) -> None:
+    def _pose(self, topic: str, header, child: str, pose, default_parent: str) -> None:
+        """``child`` in the message's frame (``default_parent`` when it names none)."""
         try:
-            transform = pose_transform(header.frame_id or self._params["world_frame"], child,
+            transform = pose_transform(header.frame_id or default_parent, child,
                                        (pose.position.x, pose.position.y, pose.position.z),
                                        (pose.orientation.x, pose.orientation.y,
                                         pose.orientation.z, pose.orientation.w))
