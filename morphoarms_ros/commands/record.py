@@ -13,7 +13,8 @@ def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "record", help="record the pipeline's session topics into a rosbag2 bag",
         description="Record the session topics (hand poses, gesture commands, gait status, "
-                    "joint commands and states, body pose, bridge status) into a rosbag2 "
+                    "joint commands and states, body pose, bridge status, and what shows "
+                    "the robot: /robot_description, /tf, /tf_static, /scene_markers) into a rosbag2 "
                     "bag with the morphoarms_msgs definitions stored. Ctrl-C stops and "
                     "closes the bag. On the Pi, the same with rosbag2: "
                     "ros2 bag record -s mcap -o OUT <topics> (see docs/sessions.md).")
