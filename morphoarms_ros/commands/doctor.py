@@ -68,6 +68,19 @@ def check_interfaces() -> Check:
                  "GestureCommand, GaitStatus, BridgeStatus, HandState, SetMode, CalibrateNeutral, Execute")
 
 
+def check_viewer_interfaces() -> Check:
+    """What RViz and Foxglove read: /tf (tf2_msgs) and the scene markers (visualization_msgs)."""
+    try:
+        from tf2_msgs.msg import TFMessage  # noqa: F401
+        from visualization_msgs.msg import MarkerArray  # noqa: F401
+    except Exception as exc:
+        return Check("tf2_msgs and visualization_msgs import", False, f"{type(exc).__name__}: {exc}",
+                     "run `make setup` (it builds tf2_msgs from third_party/ where the wheels lack "
+                     "it), or on the robot `sudo apt install ros-jazzy-tf2-msgs "
+                     "ros-jazzy-visualization-msgs`")
+    return Check("tf2_msgs and visualization_msgs import", True, "TFMessage, MarkerArray")
+
+
 def check_discovery(timeout: float) -> Check:
     domain = os.environ.get("ROS_DOMAIN_ID", "0")
     scope = os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "SUBNET (default)")
@@ -180,7 +193,8 @@ def configured_port() -> str:
 
 
 def run(args) -> int:
-    checks = [check_rclpy(), check_interfaces(), check_config(), check_discovery_scope(os.environ)]
+    checks = [check_rclpy(), check_interfaces(), check_viewer_interfaces(), check_config(),
+              check_discovery_scope(os.environ)]
     if checks[0].ok:
         checks.append(check_discovery(args.timeout))
     checks.append(check_serial(args.port or configured_port(), explicit=bool(args.port)))
