@@ -144,6 +144,28 @@ def test_auto_uses_robot_state_publisher_where_installed_and_keeps_the_body_fram
         plan(Options(tf_publisher="tf2"))
 
 
+def test_robot_state_publisher_is_found_in_an_ament_prefix(tmp_path, monkeypatch):
+    from morphoarms_ros.bringup.table import find_robot_state_publisher
+
+    exe = tmp_path / "ros/lib/robot_state_publisher/robot_state_publisher"
+    monkeypatch.setenv("AMENT_PREFIX_PATH", f"{tmp_path / 'empty'}:{tmp_path / 'ros'}")
+    assert find_robot_state_publisher() is None
+    exe.parent.mkdir(parents=True)
+    exe.write_text("#!/bin/sh\n")
+    assert find_robot_state_publisher() is None  # not executable
+    exe.chmod(0o755)
+    assert find_robot_state_publisher() == exe
+
+
+def test_up_refuses_robot_state_publisher_where_it_is_not_installed(tmp_path):
+    result = subprocess.run([str(VENV_BIN / "morphoarms"), "up", "--tf-publisher", "robot_state_publisher"],
+                            capture_output=True, text=True, timeout=60, cwd=tmp_path,
+                            env=dict(os.environ, AMENT_PREFIX_PATH=str(tmp_path)))
+    assert result.returncode == 2
+    assert result.stderr.startswith("up: robot_state_publisher is not installed") and \
+        "--tf-publisher builtin" in result.stderr and "Traceback" not in result.stderr
+
+
 def test_robot_state_publisher_gets_the_description_as_a_params_file():
     import yaml as pyyaml
 
