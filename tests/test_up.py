@@ -144,6 +144,60 @@ def test_auto_uses_robot_state_publisher_where_installed_and_keeps_the_body_fram
         plan(Options(tf_publisher="tf2"))
 
 
+def test_up_with_foxglove_serves_the_graph_last_started_first_stopped(tmp_path):
+    from morphoarms_ros.bringup.table import FOXGLOVE_NAME
+
+    launches = plan(Options(foxglove_port=8766), find_rsp=lambda: None)
+    assert launches[-1].name == FOXGLOVE_NAME
+    assert launches[-1].argv(Path("/bin")) == ["/bin/morphoarms", "foxglove", "--port", "8766"]
+    assert FOXGLOVE_NAME not in [launch.name for launch in plan(Options(), find_rsp=lambda: None)]
+    with pytest.raises(ValueError, match="--foxglove port must be 0 to 65535"):
+        plan(Options(foxglove_port=70000))
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_up_sim_with_foxglove_shows_the_robot_to_a_viewer(tmp_path):
+    """What a new user does: ``morphoarms up --sim --foxglove``, then a Foxglove viewer
+    connects and gets the URDF and the joints' transforms."""
+    import json
+    import struct
+    import socket
+
+    from rclpy.serialization import deserialize_message
+    from std_msgs.msg import String
+    from websockets.sync.client import connect
+
+    with socket.socket() as probe:  # a free TCP port for the server
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    proc = start_up("--sim", "--foxglove", str(port),
+                    env={"MORPHOARMS_CONFIG_DIR": str(free_ports_config(tmp_path))}, cwd=tmp_path)
+    out = Output(proc)
+    try:
+        assert out.wait_for(r"\[up *\] running: .*morphoarms_foxglove"), out.text()
+        with connect(f"ws://127.0.0.1:{port}", subprotocols=["foxglove.sdk.v1"]) as ws:
+            channels = {}
+            while "/robot_description" not in channels or "/tf" not in channels:
+                message = json.loads(ws.recv(timeout=60))
+                if message["op"] == "advertise":
+                    channels.update({c["topic"]: c for c in message["channels"]})
+            ws.send(json.dumps({"op": "subscribe", "subscriptions": [
+                {"id": 1, "channelId": channels["/robot_description"]["id"]},
+                {"id": 2, "channelId": channels["/tf"]["id"]}]}))
+            got = {}
+            while len(got) < 2:
+                frame = ws.recv(timeout=60)
+                if isinstance(frame, bytes) and frame[0] == 0x01:
+                    got[struct.unpack_from("<I", frame, 1)[0]] = bytes(frame[13:])
+        assert deserialize_message(got[1], String).data.startswith("<?xml")
+    finally:
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=120) == 0, out.text()
+    text = out.text()
+    assert re.findall(r"stopping (\w+)", text)[0] == "morphoarms_foxglove", text
+
+
 def test_robot_state_publisher_is_found_in_an_ament_prefix(tmp_path, monkeypatch):
     from morphoarms_ros.bringup.table import find_robot_state_publisher
 

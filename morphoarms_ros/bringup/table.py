@@ -57,6 +57,9 @@ NODES: tuple[NodeEntry, ...] = (
 #: starts first.
 SIM_NAME = "stm32_sim"
 TWIN_NAME = "twin_node"
+#: ``morphoarms foxglove`` (the graph to Foxglove, where foxglove_bridge is not
+#: installed), by the name of its node; it starts last, so it stops first.
+FOXGLOVE_NAME = "morphoarms_foxglove"
 
 
 @dataclass(frozen=True)
@@ -72,6 +75,8 @@ class Options:
     #: With robot_state_publisher: the params file holding robot_description (``up`` writes
     #: it, :func:`robot_description_params`, into its run folder).
     description_file: str | None = None
+    #: Serve the graph to Foxglove on this port (None: not).
+    foxglove_port: int | None = None
 
     def check(self) -> None:
         """Raise ValueError with one sentence for a combination that cannot run."""
@@ -83,6 +88,8 @@ class Options:
             raise ValueError("--port and --sim exclude each other (--sim makes its own port)")
         if self.sim and not self.sim_link:
             raise ValueError("--sim needs a place for the simulator's pty link")
+        if self.foxglove_port is not None and not 0 <= self.foxglove_port <= 65535:
+            raise ValueError(f"--foxglove port must be 0 to 65535, not {self.foxglove_port}")
         if self.tf_publisher not in TF_PUBLISHERS:
             raise ValueError(f"unknown TF publisher {self.tf_publisher!r}; expected one of "
                              f"{', '.join(TF_PUBLISHERS)}")
@@ -186,6 +193,9 @@ def plan(options: Options, config_dir: Path | None = None,
         overrides = {"serial_bridge_node": bridge_overrides, TWIN_NAME: sim_overrides,
                      "tf_publisher_node": tf_overrides}.get(entry.name, {})
         launches.append(Launch(entry.name, "node", entry.executable, files, dict(overrides)))
+    if options.foxglove_port is not None:
+        launches.append(Launch(FOXGLOVE_NAME, "morphoarms", "morphoarms",
+                               arguments=("foxglove", "--port", str(options.foxglove_port))))
     return launches
 
 

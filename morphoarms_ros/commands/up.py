@@ -36,6 +36,9 @@ def register(subparsers) -> None:
                              "robot_state_publisher (a ROS install), builtin (tf_publisher_node), "
                              "or auto, the first if installed; tf_publisher_node runs either way "
                              "for odom -> base_link and the scene markers")
+    parser.add_argument("--foxglove", nargs="?", const=8765, default=None, metavar="PORT",
+                        type=int, help="also serve the graph to Foxglove (morphoarms foxglove) on "
+                                       "ws://127.0.0.1:PORT (default 8765)")
     parser.set_defaults(func=run)
 
 
@@ -89,7 +92,8 @@ def run(args: argparse.Namespace) -> int:
                           port=args.port, station=args.station,
                           sim_link=str(run_dir / "ttyMORPHO") if args.sim else None,
                           tf_publisher=args.tf_publisher,
-                          description_file=str(run_dir / "robot_description.yaml"))
+                          description_file=str(run_dir / "robot_description.yaml"),
+                          foxglove_port=args.foxglove)
         try:
             if args.port:
                 check_port(args.port)
