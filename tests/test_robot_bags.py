@@ -182,3 +182,21 @@ def test_a_physics_replay_record_holds_the_twins_ground_truth(tmp_path):
     assert abs(last.x - body.x) < 0.05 and abs(last.y - body.y) < 0.05  # where it ended
     ball = messages["/scene_markers"][-1][1].markers[0]
     assert ball.ns == "ball" and abs(ball.pose.position.x - run.twin.ball()[0]) < 1e-2
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_a_realtime_replay_record_shows_the_robot_too(bag, tmp_path):
+    """--realtime runs the nodes as processes; with --record tf_publisher_node runs beside
+    them, and the recorder takes what it publishes (what DDS delivered: counts vary)."""
+    from morphoarms_ros.session.ros_replay import replay_ros
+
+    out = tmp_path / "recorded"
+    result = replay_ros(bag, settings_for_bag(bag), rate=4.0, record=out)
+    logs = "\n".join(f"--- {k}\n{v}" for k, v in result.node_logs.items())
+    assert "tf_publisher_node" in result.node_logs and "Traceback" not in logs, logs
+    schemas, messages = read_mcap(out)
+    for topic, msgtype in ROBOT_TOPICS.items():
+        assert schemas.get(topic) == msgtype and messages.get(topic), (topic, logs)
+    children = {t.child_frame_id for _, tf in messages["/tf"] for t in tf.transforms}
+    assert {"base_link", "front_shoulder_link", "left_finger_b"} <= children

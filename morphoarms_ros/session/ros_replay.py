@@ -3,7 +3,8 @@ serial_bridge_node run as processes on ``use_sim_time``, the bridge talking to t
 simulator on a pty; this driver publishes /clock paced on wall time and the recorded pose
 CDR (unchanged bytes) and collects what the nodes publish. Its figures are those of real
 timing (latency, jitter, lost messages under load); its report is not reproducible. The
-deterministic ros mode is :mod:`morphoarms_ros.session.lockstep`.
+deterministic ros mode is :mod:`morphoarms_ros.session.lockstep`. With ``record``,
+tf_publisher_node runs too, so the recording shows the robot (/robot_description, /tf).
 
 As rosbag2's own play tests do, it starts "paused": it waits until every node has
 subscribed to /clock and the hand poses, and the gait's and gesture's outputs have
@@ -199,16 +200,20 @@ def replay_ros(bag_path: str | Path, settings: ReplaySettings, rate: float = DEF
             procs[name] = subprocess.Popen(_node_command(name, settings, extra), env=env,
                                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                            text=True)
+        if recorder is not None:  # what shows the robot in the recording (docs/viewers.md)
+            procs[TF_NODE] = subprocess.Popen(_tf_node_command(), env=env, stdout=subprocess.PIPE,
+                                              stderr=subprocess.STDOUT, text=True)
         driver.publish_clock(start_ns)
         deadline = time.monotonic() + startup_timeout
-        while driver.matched():
+        while driver.matched() or (recorder is not None and not _tf_recording(recorder)):
             for name, proc in procs.items():
                 if proc.poll() is not None:
                     raise RosReplayError(f"{name} exited with code {proc.returncode} at start-up:\n"
                                          + (proc.stdout.read() if proc.stdout else ""))
             if time.monotonic() > deadline:
+                missing = driver.matched() or [f"{TF_NODE} and the recorder on /tf"]
                 raise RosReplayError("the nodes did not match within "
-                                     f"{startup_timeout:.0f} s: missing {', '.join(driver.matched())}")
+                                     f"{startup_timeout:.0f} s: missing {', '.join(missing)}")
             driver.publish_clock(start_ns)
             time.sleep(0.05)
         if recorder is not None:
@@ -268,6 +273,25 @@ def replay_ros(bag_path: str | Path, settings: ReplaySettings, rate: float = DEF
                                 serial_sha256=sim.sha.hexdigest() if sim else "",
                                 frames_sent=sim.counts.received if sim else None)
     return RosReplayResult(report, builder.trace, time.monotonic() - wall_start, logs)
+
+
+TF_NODE = "tf_publisher_node"
+
+
+def _tf_node_command() -> list[str]:
+    from morphoarms_ros.config import config_path
+
+    return [str(Path(sys.executable).parent / TF_NODE), "--ros-args", "-p", "use_sim_time:=true",
+            "--params-file", str(config_path("tf_publisher.yaml")), "--log-level", "warn"]
+
+
+def _tf_recording(recorder) -> bool:
+    """tf_publisher_node listens to /joint_states and the recorder to what it publishes."""
+    recorder.discover()
+    return all(topic in recorder.counts for topic in (topics.TF, topics.TF_STATIC,
+                                                      topics.ROBOT_DESCRIPTION)) and \
+        any(info.node_name == TF_NODE
+            for info in recorder.get_subscriptions_info_by_topic(topics.JOINT_STATES))
 
 
 def check_rate(rate: float) -> None:
