@@ -248,11 +248,19 @@ class CoreRecorder:
         self.store = session_typestore()
         self.T = self.store.types
         self.start_ns = start_ns
+        from morphoarms_ros.session.robot_topics import RobotTopics
+
         self.writer = BagWriter(Path(out), storage)
         for topic in (topics.HAND_POSE["left"], topics.HAND_POSE["right"], topics.GESTURE_COMMANDS,
-                      topics.GAIT_STATUS, topics.JOINT_COMMANDS, topics.BODY_POSE):
+                      topics.GAIT_STATUS, topics.JOINT_COMMANDS, topics.JOINT_STATES,
+                      topics.BODY_POSE):
             self.writer.add_topic(topic, SESSION_TYPES[topic], [default_qos(depth=10)])
         self._status_key = None
+        self.robot = RobotTopics(self.writer)
+        self.robot.start(start_ns)
+        #: With --physics: the twin, whose ground truth goes beside each /joint_states.
+        self.twin = None
+        self._ball = None
 
     def _ns(self, t: float) -> int:
         return self.start_ns + int(round(t * 1e9))
@@ -304,6 +312,35 @@ class CoreRecorder:
                 orientation=T["geometry_msgs/msg/Quaternion"](
                     x=0.0, y=0.0, z=math.sin(pose.yaw / 2), w=math.cos(pose.yaw / 2))))
         self.writer.write_message(topics.BODY_POSE, self._ns(t), body)
+        q = body.pose.orientation
+        self.robot.body(self._ns(t), self._ns(t), "odom", "base_link", (pose.x, pose.y, pose.z),
+                        (q.x, q.y, q.z, q.w))
+
+    def joint_states(self, t: float, values) -> None:
+        """/joint_states as serial_bridge_node publishes it (REP 103 values), and its /tf."""
+        import numpy as np
+
+        msg = self.T["sensor_msgs/msg/JointState"](
+            header=self._header(t), name=list(values.names),
+            position=np.array(values.position, dtype=np.float64),
+            velocity=np.array(values.velocity, dtype=np.float64),
+            effort=np.array(values.effort, dtype=np.float64))
+        self.writer.write_message(topics.JOINT_STATES, self._ns(t), msg)
+        self.robot.joints(self._ns(t), self._ns(t), values.names, values.position)
+        if self.twin is not None:
+            self._twin_truth(self._ns(t))
+
+    def _twin_truth(self, ns: int) -> None:
+        """world -> twin/base_link, and the ball marker where the ball moved 1 mm or more
+        (what tf_publisher_node makes of twin_node's /twin/body_pose and /twin/ball_pose)."""
+        body = self.twin.body()
+        w, x, y, z = body.quat
+        self.robot.body(ns, ns, "world", "twin/base_link", (body.x, body.y, body.z), (x, y, z, w))
+        ball = self.twin.ball()
+        if ball is not None and (self._ball is None or
+                                 max(abs(a - b) for a, b in zip(ball, self._ball)) >= 1e-3):
+            self._ball = tuple(float(v) for v in ball)
+            self.robot.markers(ns, self._ball)
 
     def close(self) -> None:
         self.writer.close()
@@ -432,6 +469,7 @@ class CorePipeline:
         self.bridge = BridgeCore(self.profile, self.bridge_config)
         self.stm32 = Stm32Sim(self.profile)
         self._connected = False
+        self._states_recorded = -1
         self.grid = TimerGrid((gesture_params.get("state_period", STATE_PERIOD.default),
                                self.gait.control_period, self.gait.status_period,
                                1.0 / self.bridge_config["write_rate"]))
@@ -469,6 +507,11 @@ class CorePipeline:
             self._write(b"".join(self.bridge.startup(t)), t)
             return
         self._write(self.bridge.step(t, self.stm32.output(t)), t)
+        if self.recorder is not None and self.bridge.joint_state_version != self._states_recorded:
+            from morphoarms_ros.description.joint_states import joint_state_values
+
+            self._states_recorded = self.bridge.joint_state_version  # as the node publishes
+            self.recorder.joint_states(t, joint_state_values(self.bridge.joint_reading()))
 
     def _write(self, data: bytes, t: float) -> None:
         if data:
@@ -573,6 +616,8 @@ def replay_core(bag_path: str | Path, settings: ReplaySettings | None = None,
         pipeline = CorePipeline(settings, trace=trace, on_command=on_command, recorder=recorder)
         if physics is not None:
             physics.attach(pipeline)
+            if recorder is not None:
+                recorder.twin = physics.twin
         pipeline.start()
         count = 0
         end_ns = 0
