@@ -13,5 +13,7 @@ operator_station:
     gestures_file: gestures.yaml
     # ... and then follow gesture_node's parameters while it runs (read back this often, s).
     gesture_poll_period: 2.0
+    # The gait-type switch sets this gait_node parameter (choices from its descriptor).
+    gait_type_parameter: gait.type
     service_timeout: 5.0
     diagnostics_period: 1.0

@@ -16,6 +16,7 @@ TWIN_JOINT_TORQUES = "/twin/joint_torques"
 
 SET_MODE = "/gait/set_mode"
 EXECUTE = "/gait/execute"
+STOP = "/gait/stop"
 CALIBRATE_NEUTRAL = "/gesture/calibrate_neutral"
 BRIDGE_TORQUE = "/bridge/torque"
 BRIDGE_REBOOT = "/bridge/reboot"

@@ -12,7 +12,8 @@ from firmware_bridge.joints import LIMBS, joint_name
 from morphoarms_ros.config import load_node_params
 from morphoarms_ros.gestures import Bindings, GestureConfig, load_gesture_config
 from morphoarms_ros.kinematics import LimbGeometry, forward_kinematics
-from morphoarms_ros.station.access import access_policy, is_loopback, read_token_file
+from morphoarms_ros.station.access import (MIN_TOKEN_BITS, RefusalLog, access_policy, allowed_hosts,
+                                           is_loopback, read_token_file, token_bits)
 from morphoarms_ros.station.params import STATION_PARAMETERS
 from morphoarms_ros.station.robot_model import (ModelError, forward_positions, kinematic_urdf,
                                                 parse_urdf, robot_urdf)
@@ -68,7 +69,7 @@ def test_joint_commands_show_only_while_no_joint_states_arrive():
     assert not state.on_joints("joint_commands", names, [0.3, -0.3], [], 3.0, now=10.5)
     snap = state.snapshot(10.5)
     assert snap["joints"] == {"positions": {"front_shoulder": 0.2, "front_upper_arm": -0.4},
-                              "stamp": 2.0, "source": "joint_states"}
+                              "stamp": 2.0, "source": "joint_states", "age": pytest.approx(0.4)}
     # The bridge went away: commands take over after FRESH_FOR.
     assert state.on_joints("joint_commands", names, [0.3, -0.3], [], 4.0, now=12.0)
     # A message with a NaN or mismatched lengths is not drawn.
@@ -185,18 +186,126 @@ def test_another_interface_needs_allow_remote_and_then_a_token():
 
 def test_token_file_must_be_private(tmp_path):
     path = tmp_path / "token"
-    path.write_text("s3cret-token-of-the-lab\n")
+    strong = "Jq7-Vd2xR9kLw4sT0bYp8nZc3Hf6Ma1E"  # 32 characters of base64url: 192 bits
+    path.write_text(strong + "\n")
     os.chmod(path, 0o644)
     with pytest.raises(ValueError, match="chmod 600"):
         read_token_file(path)
     os.chmod(path, 0o600)
     policy = access_policy("0.0.0.0", True, token_file=str(path))
-    assert policy.token == "s3cret-token-of-the-lab" and not policy.generated
+    assert policy.token == strong and not policy.generated
     path.write_text("short")
     with pytest.raises(ValueError, match="at least 16"):
         read_token_file(path)
     with pytest.raises(ValueError, match="cannot read"):
         read_token_file(tmp_path / "missing")
+
+
+@pytest.mark.parametrize("weak", ["a" * 16, "a" * 64, "ab" * 20, "0123456789" * 3,
+                                  "abc" * 10, "password-password-password"])
+def test_a_weak_token_file_is_refused(tmp_path, weak):
+    path = tmp_path / "token"
+    path.write_text(weak)
+    path.chmod(0o600)
+    with pytest.raises(ValueError, match="too easy to guess"):
+        read_token_file(path)
+
+
+def test_random_tokens_of_128_bits_pass_the_estimate():
+    import secrets
+
+    for _ in range(500):
+        assert token_bits(secrets.token_hex(16)) >= MIN_TOKEN_BITS
+        assert token_bits(secrets.token_urlsafe(22)) >= MIN_TOKEN_BITS
+    assert token_bits("a" * 100) == 0.0
+    generated = access_policy("127.0.0.1", False, require_token=True).token
+    assert token_bits(generated) >= 2 * MIN_TOKEN_BITS
+
+
+def test_hosts_name_this_station_only():
+    loopback = allowed_hosts("127.0.0.1", 8080)
+    assert {"127.0.0.1:8080", "localhost:8080", "[::1]:8080"} <= loopback
+    assert "evil.example:8080" not in loopback and "127.0.0.1:8081" not in loopback
+    import socket
+
+    wildcard = allowed_hosts("0.0.0.0", 8080)
+    assert f"{socket.gethostname().lower()}:8080" in wildcard and "0.0.0.0:8080" not in wildcard
+    assert "rebound.example:8080" not in wildcard
+
+
+def test_refusals_are_counted_and_logged_at_most_once_per_period():
+    lines = []
+    log = RefusalLog(lines.append, every=10.0)
+    for i in range(1000):
+        log.refuse("cross-site", f"refused {i}", now=i * 0.01)  # 1000 in 10 s
+    log.refuse("token", "refused token", now=5.0)
+    log.refuse("cross-site", "refused late", now=10.5)
+    assert log.counts == {"cross-site": 1001, "token": 1} and log.total == 1002
+    assert lines == ["refused 0", "refused token",
+                     "refused late (999 more refused as cross-site since the last line)"]
+
+
+# -- truthfulness ------------------------------------------------------------------------
+def test_before_anything_arrives_the_page_waits_for_the_robot():
+    snap = _state().snapshot(0.0)
+    assert snap["waiting"] and snap["gait"] is None and snap["link"] is None
+    assert snap["joints"]["source"] == "" and snap["joints"]["age"] is None
+    assert all(h["stale"] and h["age"] is None for h in snap["hands"].values())
+
+
+def test_every_panel_goes_stale_past_its_threshold():
+    from morphoarms_ros.station.state import STALE_AFTER
+
+    state = _state()
+    state.on_gait_status(0, False, "", 0.0, "", True, "", 0, 0, now=10.0)
+    state.on_bridge_status(2, "/dev/x", "ticks", 1, 1, 0, 0, 0, 0, 0, 0.001, now=10.0)
+    state.on_hand("left", True, True, False, False, (0.0, 0.0, 0.0), "", now=10.0)
+    fresh = state.snapshot(10.5)
+    assert not fresh["waiting"] and not fresh["gait"]["stale"] and not fresh["link"]["stale"]
+    assert not fresh["hands"]["left"]["stale"] and fresh["hands"]["right"]["stale"]
+    late = state.snapshot(10.0 + max(STALE_AFTER.values()) + 0.1)
+    assert late["gait"]["stale"] and late["link"]["stale"] and late["hands"]["left"]["stale"]
+    assert late["link"]["age"] == pytest.approx(max(STALE_AFTER.values()) + 0.1)
+    # The link still says "connected": the age is what tells it is not live.
+    assert late["link"]["state"] == "connected"
+
+
+def test_link_state_changes_are_counted():
+    state = _state()
+    for i, link_state in enumerate([2, 3, 2, 3, 2, 2]):
+        state.on_bridge_status(link_state, "/dev/x", "morphogear", i, i, 0, 0, 0, 0, 0, -1.0, now=float(i))
+    assert state.snapshot(6.0)["link"]["changes"] == 4
+
+
+def test_gestures_while_switching_mode_are_shown_as_ignored():
+    state = StationState(GestureConfig(threshold=0.15, release_ratio=0.5))
+    state.on_gait_status(2, True, "switch_mode", 0.2, "switch_mode", True, "", 1, 0, now=0.0)
+    for t, x in ((0.1, 0.05), (0.2, 0.2), (0.3, 0.21), (0.4, 0.0), (0.5, -0.2)):
+        state.on_hand("right", True, True, False, False, (x, 0.0, 0.0), "", now=t)
+    ignored = state.snapshot(0.5)["ignored"]
+    assert [(i["hand"], i["direction"], i["reason"]) for i in ignored] == [
+        ("right", "-x", "switching mode"), ("right", "+x", "switching mode")]
+    state.on_gait_status(0, False, "", 0.0, "switch_mode", True, "", 1, 0, now=1.0)
+    state.on_hand("right", True, True, False, False, (0.0, 0.0, 0.0), "", now=1.1)
+    state.on_hand("right", True, True, False, False, (0.2, 0.0, 0.0), "", now=1.2)
+    assert len(state.snapshot(1.2)["ignored"]) == 2  # in locomotion a push is not ignored
+
+
+def test_torque_state_follows_the_link_and_the_stations_requests():
+    state = _state()
+    assert state.snapshot(0.0)["link"] is None
+    state.on_bridge_status(1, "/dev/x", "morphogear", 0, 0, 0, 0, 0, 0, 0, -1.0, now=0.0)
+    assert state.snapshot(0.0)["link"]["torque"]["state"] == "unknown"
+    assert not state.snapshot(0.0)["link"]["torque_off"]  # morphogear has no torque-off
+    state.on_bridge_status(2, "/dev/x", "ticks", 0, 0, 0, 0, 0, 0, 0, -1.0, now=1.0)
+    assert state.snapshot(1.0)["link"]["torque"]["state"] == "on"
+    assert state.snapshot(1.0)["link"]["torque_off"]
+    state.on_torque_request(False, accepted=True)
+    assert state.snapshot(1.0)["link"]["torque"]["state"] == "off"
+    state.on_bridge_status(2, "/dev/x", "ticks", 0, 0, 0, 0, 0, 0, 0, -1.0, now=2.0)
+    assert state.snapshot(2.0)["link"]["torque"]["state"] == "off"  # no reconnect: still off
+    state.on_bridge_status(2, "/dev/x", "ticks", 0, 0, 0, 0, 0, 1, 0, -1.0, now=3.0)
+    assert state.snapshot(3.0)["link"]["torque"]["state"] == "on"  # a reconnect runs start-up
 
 
 # -- the robot model ---------------------------------------------------------------------

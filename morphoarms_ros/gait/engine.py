@@ -203,6 +203,21 @@ class GaitEngine:
             return CommandResult(True, f"already in {self._mode.label} mode")
         return self.command("switch_mode", t)
 
+    def stop(self, t: float) -> CommandResult:
+        """Stop: cancel the running primitive and hold the pose it had reached at ``t``
+        (the operator's Stop button). The mode stays the one the primitive started in (a
+        stopped mode switch has not switched). Idle, it holds the resting pose."""
+        self._advance(t)
+        active = self._active
+        if active is None:
+            return CommandResult(True, f"nothing running; holding the {self._mode.label} pose")
+        self._pose = active.trajectory.sample(max(0.0, t - active.t_start))
+        self._active = None
+        self._events.append(PrimitiveEvent("cancelled", active.trajectory.name, active.t_start, t))
+        self._last = ("stop", True, "")
+        return CommandResult(True, f"stopped {active.trajectory.name}; holding the present pose",
+                             active.trajectory.name, active.t_start, t)
+
     def reconfigure(self, config: GaitConfig, t: float) -> str | None:
         """Use ``config`` from now on (idle only; mode, pose and counters are kept).
         Returns None when applied, else the reason it was refused."""
@@ -316,6 +331,12 @@ class GaitLoop:
     def set_mode(self, mode: Mode, t: float) -> tuple[CommandResult, GaitOutputs]:
         result = self.engine.set_mode(mode, t)
         return result, self._outputs(t, publish=False)
+
+    def stop(self, t: float) -> tuple[CommandResult, GaitOutputs]:
+        """Stop and publish the held pose at once (the bridge sends it on the next write)."""
+        result = self.engine.stop(t)
+        self._was_busy = False
+        return result, self._outputs(t, publish=True)
 
     def periodic_status(self, t: float) -> EngineStatus:
         status = self.engine.status(t)

@@ -23,6 +23,7 @@ from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.node import Node
 from rclpy.task import Future
 from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
 
 from firmware_bridge.joints import JOINT_KINDS, JOINT_NAMES
 from firmware_bridge.params import JOINT_LIMIT_PARAMS
@@ -66,6 +67,7 @@ class GaitNode(Node):
         self._diag_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
         self.create_subscription(GestureCommand, topics.GESTURE_COMMANDS, self._on_gesture, 10)
         self.create_service(SetMode, topics.SET_MODE, self._on_set_mode)
+        self.create_service(Trigger, topics.STOP, self._on_stop)
         self._action = ActionServer(self, Execute, topics.EXECUTE, execute_callback=self._execute,
                                     goal_callback=lambda goal: GoalResponse.ACCEPT,
                                     cancel_callback=self._on_cancel)
@@ -134,6 +136,16 @@ class GaitNode(Node):
         response.mode = int(self.engine.mode)
         return response
 
+    def _on_stop(self, request: Trigger.Request, response: Trigger.Response):
+        """Stop: the running primitive ends where it is and that pose is held."""
+        t = self._now()
+        result, outputs = self.loop.stop(t)
+        response.success, response.message = result.accepted, result.reason
+        if result.primitive:
+            self.get_logger().warning(f"stop: {result.reason} at {t:.2f} s")
+        self._publish(t, outputs)  # ends an Execute goal of the stopped primitive
+        return response
+
     def _on_cancel(self, goal_handle) -> CancelResponse:
         """A running rotation can be cancelled (it runs cancel_rotation); nothing else."""
         active = self.engine.active_trajectory()
@@ -155,7 +167,7 @@ class GaitNode(Node):
             response.finished = True
             goal_handle.succeed()
         else:
-            response.reason = "cancelled: cancel_rotation took over"
+            response.reason = "cancelled: cancel_rotation or stop took over"
             if goal_handle.is_cancel_requested:
                 goal_handle.canceled()
             else:

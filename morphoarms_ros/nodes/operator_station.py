@@ -15,13 +15,15 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from morphoarms_msgs.msg import BridgeStatus, GaitStatus, GestureCommand, HandState
 from morphoarms_msgs.srv import CalibrateNeutral, SetMode
-from rcl_interfaces.srv import GetParameters
+from rcl_interfaces.msg import Parameter as ParameterMsg
+from rcl_interfaces.msg import ParameterType, ParameterValue
+from rcl_interfaces.srv import DescribeParameters, GetParameters, SetParameters
 from rclpy.node import Node
 from rclpy.parameter import parameter_value_to_python
 from rclpy.qos import qos_profile_sensor_data
 from rclpy.time import Time
 from sensor_msgs.msg import JointState
-from std_srvs.srv import SetBool
+from std_srvs.srv import SetBool, Trigger
 
 from firmware_bridge.joints import JOINT_NAMES
 from morphoarms_ros import topics
@@ -32,7 +34,7 @@ from morphoarms_ros.ros_params import declare_parameters
 from morphoarms_ros.station.access import access_policy
 from morphoarms_ros.station.params import STATION_PARAMETERS
 from morphoarms_ros.station.robot_model import parse_urdf, robot_urdf
-from morphoarms_ros.station.server import StationServer
+from morphoarms_ros.station.server import BadRequest, StationServer
 from morphoarms_ros.station.state import StationState, gesture_view_config, yaw_of
 from morphoarms_ros.vocabulary import Hand, Mode
 
@@ -61,9 +63,16 @@ class OperatorStation(Node):
         self._calibrate = self.create_client(CalibrateNeutral, topics.CALIBRATE_NEUTRAL)
         self._set_mode = self.create_client(SetMode, topics.SET_MODE)
         self._torque = self.create_client(SetBool, topics.BRIDGE_TORQUE)
+        self._stop = self.create_client(Trigger, topics.STOP)
+        gait_node = "/" + topics.STOP.split("/")[1] + "_node"  # /gait_node
+        self._gait_describe = self.create_client(DescribeParameters, f"{gait_node}/describe_parameters")
+        self._gait_get = self.create_client(GetParameters, f"{gait_node}/get_parameters")
+        self._gait_set = self.create_client(SetParameters, f"{gait_node}/set_parameters")
+        self._gait_query = None
         self.server = StationServer(
             self.state, lambda: self._model,
-            {"calibrate": self._on_calibrate, "mode": self._on_mode, "torque": self._on_torque},
+            {"calibrate": self._on_calibrate, "mode": self._on_mode, "torque": self._on_torque,
+             "stop": self._on_stop, "gait_type": self._on_gait_type},
             policy, p["interface"], p["port"], log=lambda line: self.get_logger().info(line))
         for name in ("joint_states", "joint_commands"):
             self.create_subscription(
@@ -85,14 +94,16 @@ class OperatorStation(Node):
         self._gesture_params = self.create_client(GetParameters, "/gesture_node/get_parameters")
         self._gesture_query = None
         self.create_timer(p["gesture_poll_period"], self._poll_gesture_parameters)
+        self.create_timer(p["gesture_poll_period"], self._poll_gait_type)
         self._diagnostics = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
         self.create_timer(p["diagnostics_period"], self._publish_diagnostics)
         self.server.start()
-        self.get_logger().info(f"station on {self.server.url} (robot drawn from {source})")
+        also = f" (also {', '.join(self.server.urls[1:])})" if len(self.server.urls) > 1 else ""
+        self.get_logger().info(f"station on {self.server.url}{also} (robot drawn from {source})")
         if policy.generated:
             # Printed once to the terminal only: the ROS log files must not keep it.
-            print(f"station: buttons need the token; open {self.server.url}?token={policy.token}",
-                  flush=True)
+            for url in self.server.urls:
+                print(f"station: buttons need the token; open {url}?token={policy.token}", flush=True)
         elif policy.requires_token:
             self.get_logger().info(f"buttons need the token from {p['token_file']}")
 
@@ -161,6 +172,38 @@ class OperatorStation(Node):
             self.get_logger().info(f"joysticks follow gesture_node: threshold {config.threshold:.3f} m, "
                                    f"release {config.release:.3f} m, hold {config.hold_time:.2f} s")
 
+    def _poll_gait_type(self) -> None:
+        """The gait-type choices from gait_node's parameter descriptor, and its value."""
+        name = self._params["gait_type_parameter"]
+        if not name or self._gait_query is not None:
+            return
+        if not self.state.gait_types.get("choices"):
+            if not self._gait_describe.service_is_ready():
+                return
+            self._gait_query = self._gait_describe.call_async(DescribeParameters.Request(names=[name]))
+            self._gait_query.add_done_callback(self._on_gait_descriptor)
+        elif self._gait_get.service_is_ready():
+            self._gait_query = self._gait_get.call_async(GetParameters.Request(names=[name]))
+            self._gait_query.add_done_callback(self._on_gait_value)
+
+    def _on_gait_descriptor(self, future) -> None:
+        self._gait_query = None
+        if future.exception() is not None or future.result() is None or not future.result().descriptors:
+            return
+        constraint = future.result().descriptors[0].additional_constraints
+        choices = [c.strip() for c in constraint.partition("one of:")[2].split(",") if c.strip()]
+        if choices:
+            self.state.set_gait_types({"parameter": self._params["gait_type_parameter"],
+                                       "choices": choices, "value": None})
+
+    def _on_gait_value(self, future) -> None:
+        self._gait_query = None
+        if future.exception() is not None or future.result() is None or not future.result().values:
+            return
+        value = parameter_value_to_python(future.result().values[0])
+        if isinstance(value, str) and value != self.state.gait_types.get("value"):
+            self.state.set_gait_types(dict(self.state.gait_types, value=value))
+
     # -- buttons (called from the server's threads) ---------------------------------
     def _call(self, client, request, what: str):
         if not client.service_is_ready():
@@ -179,33 +222,71 @@ class OperatorStation(Node):
         hands = {"left": CalibrateNeutral.Request.LEFT, "right": CalibrateNeutral.Request.RIGHT,
                  "both": CalibrateNeutral.Request.BOTH}
         hand = body.get("hand", "both")
-        if hand not in hands:
-            return False, f"hand must be left, right or both, not {hand!r}"
+        if not isinstance(hand, str) or hand not in hands:
+            raise BadRequest(f"hand must be left, right or both, not {str(hand)[:40]!r}")
         response, error = self._call(self._calibrate, CalibrateNeutral.Request(hand=hands[hand]),
                                      "recalibrate neutral")
         return (False, error) if response is None else (response.success, response.message)
 
     def _on_mode(self, body: dict) -> tuple[bool, str]:
+        word = body.get("mode")
+        if not isinstance(word, str):
+            raise BadRequest("mode must be locomotion or manipulation")
         try:
-            mode = Mode.parse(str(body.get("mode", "")))
-            if mode == Mode.TRANSITION:
-                raise ValueError("transition is not a mode one can ask for")
+            mode = Mode.parse(word[:40])
         except ValueError as exc:
-            return False, str(exc)
+            raise BadRequest(str(exc)) from None
+        if mode == Mode.TRANSITION:
+            raise BadRequest("transition is not a mode one can ask for")
         response, error = self._call(self._set_mode, SetMode.Request(mode=int(mode)), "switch mode")
         return (False, error) if response is None else (response.success, response.message)
 
     def _on_torque(self, body: dict) -> tuple[bool, str]:
         on = body.get("on")
         if not isinstance(on, bool):
-            return False, "torque needs on: true or false"
+            raise BadRequest("torque needs on: true or false")
         response, error = self._call(self._torque, SetBool.Request(data=on),
                                      f"torque {'on' if on else 'off'}")
+        if response is None:
+            return False, error
+        self.state.on_torque_request(on, response.success)
+        return response.success, response.message
+
+    def _on_stop(self, body: dict) -> tuple[bool, str]:
+        response, error = self._call(self._stop, Trigger.Request(), "stop")
         return (False, error) if response is None else (response.success, response.message)
+
+    def _on_gait_type(self, body: dict) -> tuple[bool, str]:
+        """Set the gait type on gait_node through its parameter service (idle only)."""
+        name = self._params["gait_type_parameter"]
+        choices = self.state.gait_types.get("choices") or []
+        kind = body.get("type")
+        if not isinstance(kind, str):
+            raise BadRequest("type must be a string")
+        if not choices:
+            return False, f"gait_node does not offer {name} (is it running? does it have the parameter?)"
+        if kind not in choices:
+            raise BadRequest(f"type must be one of {', '.join(choices)}, not {kind[:40]!r}")
+        gait = self.state.snapshot(time.monotonic())["gait"]
+        if gait is not None and gait["busy"]:
+            return False, f"cannot change {name} while {gait['primitive'] or 'a primitive'} runs; press Stop or wait"
+        request = SetParameters.Request(parameters=[ParameterMsg(
+            name=name, value=ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=kind))])
+        response, error = self._call(self._gait_set, request, f"gait type {kind}")
+        if response is None:
+            return False, error
+        result = response.results[0] if response.results else None
+        if result is None or not result.successful:
+            return False, f"gait_node refused {name}={kind}: {result.reason if result else 'no answer'}"
+        self.state.set_gait_types(dict(self.state.gait_types, value=kind))
+        return True, f"{name} is now {kind}"
 
     # -- diagnostics ----------------------------------------------------------------
     def _publish_diagnostics(self) -> None:
         values = {"url": self.server.url, "requests_refused": self.server.requests_refused,
+                  **{f"refused.{cause}": n for cause, n in sorted(self.server.refusals.items())},
+                  "streams": self.server.streams, "streams_evicted": self.server.streams_evicted,
+                  "connections_evicted": self.server.connections_evicted,
                   "messages_refused": self._refused_messages + self.state.joints_refused,
                   "view_only_without_token": self.server.policy.requires_token}
         self._diagnostics.publish(diagnostic_array(

@@ -17,6 +17,9 @@ STATION_PARAMETERS: tuple[ParamSpec, ...] = (
               read_only=True),
     ParamSpec("gesture_poll_period", 2.0, "How often the gesture node's live parameters are read "
               "back, so the joysticks follow a changed threshold (s).", (0.1, 60.0), read_only=True),
+    ParamSpec("gait_type_parameter", "gait.type", "gait_node's parameter the gait-type switch "
+              "sets (its choices are read from the parameter's descriptor; empty: no switch).",
+              read_only=True),
     ParamSpec("service_timeout", 5.0, "How long a button waits for its service (s).", (0.1, 60.0)),
     ParamSpec("diagnostics_period", 1.0, "Period of /diagnostics (s).", (0.1, 60.0), read_only=True),
 )

@@ -1,28 +1,42 @@
 """The station's web server: the page, its model, a live stream, and the buttons.
 
-Python's own ThreadingHTTPServer and server-sent events (docs/station.md says why): the
-page loads ``/`` and ``/static/*`` from this package (nothing from the internet), reads
-``/api/model`` once, then receives every change of :class:`StationState` as an event on
-``/api/events``. Buttons POST JSON to ``/api/<action>``; a request that is not allowed to
-call services (see ``access.py``) gets 403 and the page stays view-only.
+Built on aiohttp's low-level server (request parsing, chunked bodies, keep-alive and idle
+timeouts), in a thread of its own with its own event loop, so the rclpy executor never
+waits for a browser. The page loads ``/`` and ``/static/*`` from this package (nothing
+from the internet), reads ``/api/model`` once, then receives :class:`StationState`
+snapshots as server-sent events on ``/api/events``. Buttons POST JSON to
+``/api/<action>``. What each defence answers is in docs/station.md ("Threat model"):
 
-Against other web pages in the operator's browser: a POST must be ``application/json``
-(a cross-site form cannot send that without a CORS preflight, which is never granted)
-and its Origin, when sent, must be this server; the Host must name this server
-(DNS rebinding).
+- every request: the ``Host`` must name this server (DNS rebinding), in every mode;
+- every response: ``frame-ancestors 'none'`` and ``X-Frame-Options: DENY`` (clickjacking),
+  ``default-src 'self'`` (nothing from elsewhere), ``nosniff``, ``no-store``;
+- a POST: ``Sec-Fetch-Site`` same-origin (when the browser sends it), ``Origin`` this
+  server (when sent), ``Content-Type: application/json`` (a no-cors or form request cannot
+  send it), a body of at most ``MAX_BODY`` bytes read in full (chunked or not) before
+  anything runs, a JSON object of the action's shape (else 400), and the token where one
+  is required. A refused POST closes its connection, so nothing left unread is parsed as
+  a request;
+- connections: at most ``MAX_CONNECTIONS`` (the oldest idle one makes way), each closed
+  after ``IDLE_TIMEOUT`` without a complete request;
+- event streams: at most ``MAX_STREAMS``; a new viewer pushes out the oldest of the
+  address that holds the most, so viewers never lock the operator out; a page that is
+  pushed out reconnects by itself (``retry:``);
+- refusals are counted by cause and logged at most once per ``LOG_EVERY`` s per cause.
 """
 from __future__ import annotations
 
+import asyncio
+import collections
+import concurrent.futures
 import json
+import socket
 import threading
 import time
-from http import HTTPStatus
-from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
 from typing import Callable, Mapping
 from urllib.parse import urlsplit
 
-from morphoarms_ros.station.access import TOKEN_HEADER, AccessPolicy
+from morphoarms_ros.station.access import TOKEN_HEADER, AccessPolicy, RefusalLog, allowed_hosts
 from morphoarms_ros.station.state import StationState, json_safe
 
 STATIC = Path(__file__).with_name("static")
@@ -31,14 +45,64 @@ FILES = {"/": ("index.html", "text/html; charset=utf-8"),
          "/static/station.css": ("station.css", "text/css; charset=utf-8")}
 MAX_BODY = 4096
 #: The stream sends at most this often (except at once for a command or a decision, see
-#: StationState.urgent), and at least this often when nothing changes.
+#: StationState.urgent), and at least this often when nothing changes (the ages move on).
 MIN_EVENT_INTERVAL = 1.0 / 30.0
-#: Open event streams allowed at once (each holds a thread); more pages get 503.
-MAX_STREAMS = 16
 MAX_EVENT_INTERVAL = 0.5
+#: Open event streams at once; a new one pushes out the oldest of the busiest address.
+MAX_STREAMS = 32
+#: Open connections at once; a new one closes the oldest idle one.
+MAX_CONNECTIONS = 256
+#: A connection that sends no complete request for this long is closed (also between
+#: keep-alive requests).
+IDLE_TIMEOUT = 10.0
+#: A stream whose page does not take an event for this long is closed.
+WRITE_TIMEOUT = 10.0
+#: What an event stream tells the browser to wait before it reconnects (ms).
+RETRY_MS = 1000
+LOG_EVERY = 10.0
+#: Button presses handled at once (each may wait for a service up to service_timeout).
+ACTION_WORKERS = 4
+HEADERS = {
+    "Cache-Control": "no-store",
+    "X-Content-Type-Options": "nosniff",
+    "X-Frame-Options": "DENY",
+    "Referrer-Policy": "no-referrer",
+    "Content-Security-Policy": "default-src 'self'; style-src 'self'; img-src 'self' data:; "
+                               "frame-ancestors 'none'; form-action 'none'; base-uri 'none'",
+}
 
-#: An action takes the request's JSON body and returns (success, message).
+
+class BadRequest(ValueError):
+    """An action's body has the wrong shape: the page gets 400 with this message."""
+
+
+#: An action takes the request's JSON object and returns (success, message); it raises
+#: BadRequest for a body it cannot use.
 Action = Callable[[dict], tuple[bool, str]]
+
+
+def parse_json_object(raw: bytes) -> dict:
+    """The body as a JSON object; BadRequest (never RecursionError or TypeError) otherwise."""
+    if not raw.strip():
+        return {}
+    try:
+        body = json.loads(raw.decode("utf-8"))
+    except RecursionError:
+        raise BadRequest("the request is not JSON this station reads: nested too deeply") from None
+    except ValueError as exc:  # UnicodeDecodeError is a ValueError
+        raise BadRequest(f"the request is not JSON: {str(exc)[:80]}") from None
+    if not isinstance(body, dict):
+        raise BadRequest("the request must be a JSON object")
+    return body
+
+
+class _Stream:
+    def __init__(self, address: str, opened: float) -> None:
+        self.address = address
+        self.opened = opened
+        self.payload: bytes | None = None
+        self.ready = asyncio.Event()
+        self.evicted = False
 
 
 class StationServer:
@@ -50,169 +114,372 @@ class StationServer:
         self.policy = policy
         self._model = model
         self._actions = dict(actions)
+        self._refusals = RefusalLog(log or (lambda line: None), LOG_EVERY)
         self._log = log or (lambda line: None)
-        self._closing = threading.Event()
-        self.requests_refused = 0
-        self.streams = 0
-        self._streams_lock = threading.Lock()
-        handler = type("Handler", (_Handler,), {"station": self})
         # Binding happens here, so a taken port fails at start with a clear OSError.
         try:
-            self._httpd = ThreadingHTTPServer((interface, port), handler)
+            family = socket.AF_INET6 if ":" in interface else socket.AF_INET
+            self._sock = socket.create_server((interface, port), family=family, backlog=128)
         except OSError as exc:
             raise OSError(f"cannot serve the station on {interface}:{port}: "
                           f"{exc.strerror or exc}") from None
-        self._httpd.daemon_threads = True
         self.interface = interface
-        self.port = self._httpd.server_address[1]
-        self._hosts = {f"{name}:{self.port}" for name in
-                       (interface, "127.0.0.1", "localhost", "[::1]")}
+        self.port = self._sock.getsockname()[1]
+        self._hosts = allowed_hosts(interface, self.port)
+        self._streams: list[_Stream] = []
+        self.streams_evicted = 0
+        self.connections_evicted = 0
+        self._pool = concurrent.futures.ThreadPoolExecutor(ACTION_WORKERS, "station-action")
+        self._actions_running = 0
+        self._loop: asyncio.AbstractEventLoop | None = None
         self._thread: threading.Thread | None = None
+        self._watcher: threading.Thread | None = None
+        self._closing = threading.Event()
+        self._started = threading.Event()
+        self._start_error: BaseException | None = None
 
+    # -- what the operator is told ------------------------------------------------------
     @property
     def url(self) -> str:
-        host = "127.0.0.1" if self.interface in ("0.0.0.0", "") else self.interface
-        return f"http://{host}:{self.port}/"
+        return self.urls[0]
 
+    @property
+    def urls(self) -> list[str]:
+        """Where the page can be opened: for a wildcard bind, this machine's addresses
+        (the operator's laptop cannot use 127.0.0.1), loopback last."""
+        from morphoarms_ros.station.access import interface_addresses
+
+        if self.interface in ("0.0.0.0", "::", ""):
+            names = [a for a in interface_addresses() if a != "127.0.0.1"] + ["127.0.0.1"]
+        else:
+            names = [self.interface]
+        return [f"http://{'[' + n + ']' if ':' in n else n}:{self.port}/" for n in names]
+
+    @property
+    def requests_refused(self) -> int:
+        return self._refusals.total
+
+    @property
+    def refusals(self) -> dict[str, int]:
+        return dict(self._refusals.counts)
+
+    @property
+    def streams(self) -> int:
+        return len(self._streams)
+
+    # -- life ---------------------------------------------------------------------------
     def start(self) -> None:
-        self._thread = threading.Thread(target=self._httpd.serve_forever, kwargs={"poll_interval": 0.2},
-                                        daemon=True, name="station-http")
+        self._thread = threading.Thread(target=self._run, daemon=True, name="station-http")
         self._thread.start()
+        self._started.wait(30)
+        if self._start_error is not None:
+            raise OSError(f"the station could not start: {self._start_error}")
 
     def close(self) -> None:
         self._closing.set()
-        self.state.wake_all()  # the event streams see _closing and end
-        self._httpd.shutdown()
-        self._httpd.server_close()
+        self.state.wake_all()
+        loop = self._loop
+        if loop is not None and not loop.is_closed():
+            try:
+                loop.call_soon_threadsafe(loop.stop)
+            except RuntimeError:
+                pass
         if self._thread is not None:
-            self._thread.join(timeout=5)
-
-    def host_allowed(self, host: str | None) -> bool:
-        return self.policy.requires_token or (host or "") in self._hosts
-
-
-class _Handler(BaseHTTPRequestHandler):
-    station: StationServer
-    protocol_version = "HTTP/1.1"
-    server_version = "MorphoArmsStation"
-
-    def log_message(self, format, *args):  # noqa: A002 - the stdlib's name
-        pass  # requests are not logged line by line; refusals are counted and logged
-
-    # -- helpers ------------------------------------------------------------------
-    def _send(self, status: int, body: bytes, content_type: str = "application/json") -> None:
-        self.send_response(status)
-        self.send_header("Content-Type", content_type)
-        self.send_header("Content-Length", str(len(body)))
-        self.send_header("Cache-Control", "no-store")
-        self.send_header("X-Content-Type-Options", "nosniff")
-        self.send_header("Content-Security-Policy", "default-src 'self'; style-src 'self'; "
-                                                    "img-src 'self' data:")
-        self.end_headers()
-        self.wfile.write(body)
-
-    def _json(self, status: int, data: dict) -> None:
-        self._send(status, json.dumps(json_safe(data), allow_nan=False).encode())
-
-    def _refuse(self, status: int, reason: str) -> None:
-        self.station.requests_refused += 1
-        self.station._log(f"refused {self.command} {self.path} from {self.client_address[0]}: {reason}")
-        self._json(status, {"ok": False, "message": reason})
-
-    def _authorized(self) -> bool:
-        return self.station.policy.may_call(self.headers.get(TOKEN_HEADER))
-
-    # -- GET ----------------------------------------------------------------------
-    def do_GET(self) -> None:  # noqa: N802 - the stdlib's name
-        if not self.station.host_allowed(self.headers.get("Host")):
-            return self._refuse(HTTPStatus.FORBIDDEN, "unknown Host header")
-        path = urlsplit(self.path).path
-        if path in FILES:
-            name, content_type = FILES[path]
-            return self._send(HTTPStatus.OK, (STATIC / name).read_bytes(), content_type)
-        if path == "/api/model":
-            model = dict(self.station._model(), requires_token=self.station.policy.requires_token,
-                         authorized=self._authorized(), model_version=self.station.state.model_version)
-            return self._json(HTTPStatus.OK, model)
-        if path == "/api/state":
-            return self._json(HTTPStatus.OK, self.station.state.snapshot(time.monotonic()))
-        if path == "/api/events":
-            return self._stream()
-        self._json(HTTPStatus.NOT_FOUND, {"ok": False, "message": f"no such page: {path}"})
-
-    def _stream(self) -> None:
-        with self.station._streams_lock:
-            full = self.station.streams >= MAX_STREAMS
-            if not full:
-                self.station.streams += 1
-        if full:
-            return self._refuse(HTTPStatus.SERVICE_UNAVAILABLE,
-                                f"{MAX_STREAMS} pages are watching already; close one")
+            self._thread.join(timeout=10)
+        if self._watcher is not None:
+            self._watcher.join(timeout=5)
+        self._pool.shutdown(wait=False, cancel_futures=True)
         try:
-            self._stream_events()
-        finally:
-            with self.station._streams_lock:
-                self.station.streams -= 1
+            self._sock.close()
+        except OSError:
+            pass
 
-    def _stream_events(self) -> None:
-        self.send_response(HTTPStatus.OK)
-        self.send_header("Content-Type", "text/event-stream")
-        self.send_header("Cache-Control", "no-store")
-        self.send_header("Connection", "close")
-        self.end_headers()
-        self.close_connection = True
-        state, closing = self.station.state, self.station._closing
+    def _run(self) -> None:
+        from aiohttp import web
+
+        loop = self._loop = asyncio.new_event_loop()
+        asyncio.set_event_loop(loop)
+        runner = None
+        try:
+            server = _LimitedServer(self, self._handle, loop=loop, keepalive_timeout=IDLE_TIMEOUT,
+                                    access_log=None, max_line_size=4096, max_field_size=4096,
+                                    max_headers=64, lingering_time=0, handler_cancellation=True)
+            runner = web.ServerRunner(server, handle_signals=False, shutdown_timeout=1.0)
+            loop.run_until_complete(runner.setup())
+            loop.run_until_complete(web.SockSite(runner, self._sock, backlog=128).start())
+            self._changed = asyncio.Event()
+            self._watcher = threading.Thread(target=self._watch, daemon=True, name="station-watch")
+            self._watcher.start()
+            broadcast = loop.create_task(self._broadcast())
+        except BaseException as exc:  # noqa: BLE001 - reported to start()
+            self._start_error = exc
+            self._started.set()
+            loop.close()
+            return
+        self._started.set()
+        try:
+            loop.run_forever()
+        finally:
+            broadcast.cancel()
+            for stream in self._streams:
+                stream.evicted = True
+                stream.ready.set()
+            try:
+                loop.run_until_complete(asyncio.wait_for(runner.cleanup(), 5))
+            except (asyncio.TimeoutError, Exception):  # noqa: BLE001 - closing anyway
+                pass
+            loop.close()
+
+    # -- the stream ----------------------------------------------------------------------
+    def _watch(self) -> None:
+        """Turns the state's thread condition into a wake-up of the event loop."""
         seen = -1
+        while not self._closing.is_set():
+            version = self.state.wait_for_change(seen, MAX_EVENT_INTERVAL)
+            if self._closing.is_set():
+                return
+            seen = version
+            try:
+                self._loop.call_soon_threadsafe(self._changed.set)
+            except RuntimeError:
+                return
+
+    async def _broadcast(self) -> None:
+        """One snapshot per event for every viewer: the latest wins for a slow page."""
         last_sent = 0.0
         urgent_sent = -1
-        try:
-            while not closing.is_set():
-                seen = state.wait_for_change(seen, MAX_EVENT_INTERVAL)
-                if closing.is_set():
-                    break
-                pause = last_sent + MIN_EVENT_INTERVAL - time.monotonic()
-                if pause > 0 and state.urgent == urgent_sent:
-                    closing.wait(pause)  # coalesce bursts (joint states at 50 Hz, two hands)
-                urgent_sent = state.urgent
-                now = time.monotonic()
-                data = json.dumps(json_safe(state.snapshot(now)), separators=(",", ":"), allow_nan=False)
-                self.wfile.write(f"data: {data}\n\n".encode())
-                self.wfile.flush()
-                last_sent = now
-        except (BrokenPipeError, ConnectionResetError, TimeoutError):
-            pass  # the page went away
+        while True:
+            try:
+                await asyncio.wait_for(self._changed.wait(), MAX_EVENT_INTERVAL)
+            except asyncio.TimeoutError:
+                pass
+            self._changed.clear()
+            pause = last_sent + MIN_EVENT_INTERVAL - time.monotonic()
+            if pause > 0 and self.state.urgent == urgent_sent:
+                await asyncio.sleep(pause)  # coalesce bursts (joint states at 50 Hz, two hands)
+            urgent_sent = self.state.urgent
+            if not self._streams:
+                continue
+            now = time.monotonic()
+            data = json.dumps(json_safe(self.state.snapshot(now)), separators=(",", ":"),
+                              allow_nan=False)
+            payload = f"data: {data}\n\n".encode()
+            for stream in self._streams:
+                stream.payload = payload
+                stream.ready.set()
+            last_sent = now
 
-    # -- POST ---------------------------------------------------------------------
-    def do_POST(self) -> None:  # noqa: N802
-        if not self.station.host_allowed(self.headers.get("Host")):
-            return self._refuse(HTTPStatus.FORBIDDEN, "unknown Host header")
-        path = urlsplit(self.path).path
-        name = path[len("/api/"):] if path.startswith("/api/") else ""
-        action = self.station._actions.get(name)
-        if action is None:
-            return self._refuse(HTTPStatus.NOT_FOUND, f"no such action: {path}")
-        origin = self.headers.get("Origin")
-        if origin and urlsplit(origin).netloc != self.headers.get("Host"):
-            return self._refuse(HTTPStatus.FORBIDDEN, f"a page from {origin} may not press buttons here")
-        if (self.headers.get("Content-Type") or "").split(";")[0].strip() != "application/json":
-            return self._refuse(HTTPStatus.UNSUPPORTED_MEDIA_TYPE, "send application/json")
+    def _admit(self, address: str) -> _Stream:
+        """A new viewer; when full, the oldest viewer of the address with the most makes way."""
+        if len(self._streams) >= MAX_STREAMS:
+            per_address = collections.Counter(s.address for s in self._streams)
+            busiest = max(per_address.values())
+            victim = next(s for s in self._streams if per_address[s.address] == busiest)
+            victim.evicted = True
+            victim.ready.set()
+            self._streams.remove(victim)
+            self.streams_evicted += 1
+        stream = _Stream(address, time.monotonic())
+        self._streams.append(stream)
+        return stream
+
+    async def _events(self, request):
+        from aiohttp import web
+
+        stream = self._admit(request.remote or "")
+        response = web.StreamResponse(headers={**HEADERS, "Content-Type": "text/event-stream"})
+        response.force_close()
         try:
-            length = int(self.headers.get("Content-Length") or 0)
-        except ValueError:
-            length = -1
-        if not 0 <= length <= MAX_BODY:
-            return self._refuse(HTTPStatus.REQUEST_ENTITY_TOO_LARGE,
-                                f"a request body must be 0 to {MAX_BODY} bytes")
-        raw = self.rfile.read(length) if length else b"{}"
-        if not self._authorized():
-            return self._refuse(HTTPStatus.FORBIDDEN,
+            await response.prepare(request)
+            # The first event at once: the page must not wait for the next change.
+            data = json.dumps(json_safe(self.state.snapshot(time.monotonic())),
+                              separators=(",", ":"), allow_nan=False)
+            await response.write(f"retry: {RETRY_MS}\ndata: {data}\n\n".encode())
+            while not stream.evicted and not self._closing.is_set():
+                await stream.ready.wait()
+                stream.ready.clear()
+                if stream.evicted:
+                    break
+                payload, stream.payload = stream.payload, None
+                if payload is not None:
+                    await asyncio.wait_for(response.write(payload), WRITE_TIMEOUT)
+        except (ConnectionError, asyncio.TimeoutError, asyncio.CancelledError, RuntimeError):
+            pass  # the page went away (or would not read): nothing to report
+        finally:
+            if stream in self._streams:
+                self._streams.remove(stream)
+        return response
+
+    # -- requests ------------------------------------------------------------------------
+    def _respond(self, status: int, data: dict, close: bool = False):
+        from aiohttp import web
+
+        response = web.Response(status=status, content_type="application/json",
+                                text=json.dumps(json_safe(data), allow_nan=False), headers=HEADERS)
+        if close:
+            response.force_close()
+        return response
+
+    def _refuse(self, request, status: int, cause: str, message: str, close: bool = False):
+        self._refusals.refuse(cause, f"refused {request.method} {request.path} from "
+                                     f"{request.remote}: {message}", time.monotonic())
+        return self._respond(status, {"ok": False, "message": message}, close)
+
+    def host_allowed(self, request) -> bool:
+        host = (request.headers.get("Host") or "").lower()
+        if host in self._hosts:
+            return True
+        # A wildcard bind: the address the connection arrived at names this server too.
+        sockname = request.transport.get_extra_info("sockname") if request.transport else None
+        if sockname and self.interface in ("0.0.0.0", "::", ""):
+            address = sockname[0]
+            literal = f"[{address}]" if ":" in address else address
+            return host == f"{literal}:{self.port}"
+        return False
+
+    async def _handle(self, request):
+        from aiohttp import web
+
+        if not self.host_allowed(request):
+            return self._refuse(request, 403, "host", "unknown Host header", close=True)
+        if request.method == "GET" or request.method == "HEAD":
+            return await self._get(request)
+        if request.method == "POST":
+            return await self._post(request)
+        return self._refuse(request, 405, "method", f"{request.method} is not served here", close=True)
+
+    async def _get(self, request):
+        from aiohttp import web
+
+        path = request.path
+        if path in FILES:
+            name, content_type = FILES[path]
+            return web.Response(body=(STATIC / name).read_bytes(), headers={
+                **HEADERS, "Content-Type": content_type})
+        if path == "/api/model":
+            # No "authorized" here: whether a token is right is asked by POST /api/token,
+            # which is counted like every refusal.
+            model = dict(self._model(), requires_token=self.policy.requires_token,
+                         model_version=self.state.model_version)
+            return self._respond(200, model)
+        if path == "/api/state":
+            return self._respond(200, self.state.snapshot(time.monotonic()))
+        if path == "/api/events":
+            refusal = self._foreign(request)
+            if refusal:
+                return self._refuse(request, 403, "cross-site", refusal, close=True)
+            return await self._events(request)
+        return self._respond(404, {"ok": False, "message": f"no such page: {path}"})
+
+    def _foreign(self, request) -> str | None:
+        """Why the request comes from another web page, or None."""
+        site = request.headers.get("Sec-Fetch-Site")
+        if site is not None and site not in ("same-origin", "none"):
+            return f"a {site} page may not do this here"
+        origin = request.headers.get("Origin")
+        if origin is not None:
+            parts = urlsplit(origin)
+            if parts.scheme != "http" or parts.netloc.lower() != (request.headers.get("Host") or "").lower():
+                return f"a page from {origin[:80]} may not press buttons here"
+        return None
+
+    async def _post(self, request):
+        name = request.path[len("/api/"):] if request.path.startswith("/api/") else ""
+        action = self._actions.get(name)
+        if action is None and name != "token":
+            return self._refuse(request, 404, "unknown", f"no such action: {request.path[:80]}", close=True)
+        refusal = self._foreign(request)
+        if refusal:
+            return self._refuse(request, 403, "cross-site", refusal, close=True)
+        if request.content_type != "application/json":
+            return self._refuse(request, 415, "content-type", "send application/json", close=True)
+        if request.content_length is not None and request.content_length > MAX_BODY:
+            return self._refuse(request, 413, "too-large",
+                                f"a request body must be at most {MAX_BODY} bytes", close=True)
+        try:
+            raw = await asyncio.wait_for(_read_body(request.content), IDLE_TIMEOUT)
+            if raw is None:
+                return self._refuse(request, 413, "too-large",
+                                    f"a request body must be at most {MAX_BODY} bytes", close=True)
+        except asyncio.TimeoutError:
+            return self._refuse(request, 408, "slow-body", "the body did not arrive in time", close=True)
+        except Exception as exc:  # noqa: BLE001 - aiohttp's payload errors (bad chunking, ...)
+            return self._refuse(request, 400, "bad-body", f"unreadable body: {str(exc)[:80]}", close=True)
+        authorized = self.policy.may_call(request.headers.get(TOKEN_HEADER))
+        if name == "token":
+            if not authorized:
+                return self._refuse(request, 403, "token", "the token is not this station's")
+            return self._respond(200, {"ok": True, "message": "token accepted"})
+        if not authorized:
+            return self._refuse(request, 403, "token",
                                 "view-only: open the page with the station's token to press buttons")
         try:
-            body = json.loads(raw)
-            if not isinstance(body, dict):
-                raise ValueError("expected a JSON object")
-        except ValueError as exc:
-            return self._refuse(HTTPStatus.BAD_REQUEST, f"the request is not a JSON object: {exc}")
-        ok, message = action(body)
-        self.station._log(f"{name}: {'done' if ok else 'failed'}: {message}")
-        self._json(HTTPStatus.OK if ok else HTTPStatus.CONFLICT, {"ok": ok, "message": message})
+            body = parse_json_object(raw)
+        except BadRequest as exc:
+            return self._refuse(request, 400, "bad-json", str(exc))
+        if self._actions_running >= ACTION_WORKERS:
+            return self._refuse(request, 503, "busy", "the station is still answering other "
+                                                       "presses; try again")
+        self._actions_running += 1
+        try:
+            ok, message = await asyncio.get_running_loop().run_in_executor(self._pool, action, body)
+        except BadRequest as exc:
+            return self._refuse(request, 400, "bad-json", str(exc))
+        finally:
+            self._actions_running -= 1
+        self._log(f"{name}: {'done' if ok else 'failed'}: {message}")
+        return self._respond(200 if ok else 409, {"ok": ok, "message": message})
+
+
+async def _read_body(content) -> bytes | None:
+    """The whole body (chunked or not), or None once it exceeds MAX_BODY."""
+    chunks, size = [], 0
+    while not content.at_eof():
+        chunk = await content.read(MAX_BODY + 1 - size)
+        if not chunk:
+            break
+        chunks.append(chunk)
+        size += len(chunk)
+        if size > MAX_BODY:
+            return None
+    return b"".join(chunks)
+
+
+def _limited_server_class():
+    from aiohttp import web
+
+    class LimitedServer(web.Server):
+        """aiohttp's server with a bound on open connections: when full, the oldest idle
+        connection (no request being answered) is closed to make way."""
+
+        def __init__(self, station: StationServer, handler, **kwargs) -> None:
+            super().__init__(handler, **kwargs)
+            self._station = station
+            self._opened: dict = {}
+
+        def connection_made(self, handler, transport) -> None:
+            super().connection_made(handler, transport)
+            self._opened[handler] = time.monotonic()
+            if len(self._opened) > MAX_CONNECTIONS:
+                idle = [h for h in self._opened if h is not handler and _idle(h)]
+                victim = min(idle, key=self._opened.get) if idle else handler
+                self._station.connections_evicted += 1
+                victim.force_close()
+                if victim.transport is not None:
+                    victim.transport.close()
+
+        def connection_lost(self, handler, exc=None) -> None:
+            self._opened.pop(handler, None)
+            super().connection_lost(handler, exc)
+
+    return LimitedServer
+
+
+def _idle(handler) -> bool:
+    """Whether a connection is waiting for a (complete) request rather than being answered."""
+    waiter = getattr(handler, "_waiter", None)
+    return waiter is not None and not waiter.done()
+
+
+def _LimitedServer(station, handler, **kwargs):  # noqa: N802 - a class made late (aiohttp import)
+    return _limited_server_class()(station, handler, **kwargs)

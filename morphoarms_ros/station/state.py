@@ -19,6 +19,11 @@ from morphoarms_ros.vocabulary import Mode
 #: A source that has been silent this long gives way to the fallback (joint_commands for
 #: joint_states, the kinematic /body_pose for the twin's).
 FRESH_FOR = 1.0
+#: A panel whose source has been silent this long is shown stale (grey, with its age):
+#: /bridge_status and /gait_status come at 1 Hz and on change, /hand/*/state at 20 Hz.
+STALE_AFTER = {"link": 3.0, "gait": 3.0, "hands": 1.0}
+#: Profiles whose firmware can turn torque off (morphogear's has no such command).
+TORQUE_OFF_PROFILES = ("ticks",)
 LINK_STATES = ("disconnected", "connecting", "connected", "stale")
 UPPER_ARMS = tuple(f"{limb}_upper_arm" for limb in ("front", "right", "back", "left"))
 
@@ -105,6 +110,18 @@ class StationState:
         #: Bumped by what the operator waits for (a recognised command, a gait decision): the
         #: stream sends those at once instead of coalescing them with the 50 Hz joints.
         self.urgent = 0
+        self.link_changes = 0
+        self.gait_received: float | None = None
+        #: Gestures made while the gait switches modes (nothing fires then), by hand.
+        self.ignored: collections.deque = collections.deque(maxlen=self.history_length)
+        self.ignored_count = 0
+        self._beyond = {hand: False for hand in HANDS}
+        #: The servos' torque as far as the station knows: the bridge's start-up sequence
+        #: turns it on at every (re)connect; the station's own requests change it.
+        self.torque: dict = {"state": "unknown", "why": "no link yet"}
+        self._torque_connects = None
+        #: gait_node's gait-type parameter: {"parameter", "choices", "value"} once known.
+        self.gait_types: dict = {}
 
     # -- writers ------------------------------------------------------------------
     def _changed(self) -> None:
@@ -170,7 +187,26 @@ class StationState:
             view.displacement = (float(displacement[0]), float(displacement[1]), float(displacement[2]))
             view.candidate = candidate
             view.received = now
+            self._note_ignored(hand, view.displacement)
             self._changed()
+
+    def _note_ignored(self, hand: str, displacement: tuple[float, float, float]) -> None:
+        """A hand pushed past its threshold while the gait switches modes: nothing fires
+        (TRANSITION has no bindings), so the page says so, once per excursion."""
+        config = self.gestures
+        reach = max(abs(d) for d in displacement)
+        beyond = reach > config.threshold
+        was_beyond = self._beyond[hand]
+        if reach < config.release:
+            self._beyond[hand] = False
+        elif beyond:
+            self._beyond[hand] = True
+        if beyond and not was_beyond and self.gait is not None and self.gait["mode"] == "transition":
+            axis = max(range(3), key=lambda i: abs(displacement[i]))
+            self.ignored_count += 1
+            self.ignored.appendleft({"hand": hand, "direction": ("+" if displacement[axis] > 0 else "-") + "xyz"[axis],
+                                     "reason": "switching mode", "number": self.ignored_count})
+            self.urgent += 1
 
     def on_gait_status(self, mode: int, busy: bool, primitive: str, progress: float,
                        last_command: str, last_accepted: bool, last_reason: str,
@@ -185,6 +221,7 @@ class StationState:
                          "progress": max(0.0, min(1.0, float(progress))),
                          "last_command": last_command, "last_accepted": last_accepted,
                          "last_reason": last_reason, "accepted": accepted, "rejected": rejected}
+            self.gait_received = now
             # A decision is a change of the counters (one per command the gait received).
             if last_command and (previous is None or (previous["accepted"], previous["rejected"])
                                  != (accepted, rejected)):
@@ -216,6 +253,11 @@ class StationState:
                 self.frames_per_s = (frames_sent - self._link_counts[1]) / (now - self._link_counts[0])
             self._link_counts = (now, frames_sent)
             state = LINK_STATES[link_state] if 0 <= link_state < len(LINK_STATES) else f"unknown ({link_state})"
+            if self.link is not None and self.link["state"] != state:
+                self.link_changes += 1
+            if state == "connected" and (self._torque_connects is None or reconnects != self._torque_connects):
+                self._torque_connects = reconnects
+                self.torque = {"state": "on", "why": "the bridge's start-up sequence"}
             self.link = {"state": state, "port": port, "profile": profile,
                          "frames_sent": frames_sent, "frames_acknowledged": acknowledged,
                          "errors": missing + checksum_errors, "replies_missing": missing,
@@ -224,6 +266,18 @@ class StationState:
                          "round_trip_ms": round_trip * 1000.0 if round_trip >= 0 else None,
                          "received": now}
             self._changed()
+
+    def set_gait_types(self, gait_types: dict) -> None:
+        with self._lock:
+            self.gait_types = dict(gait_types)
+            self._changed()
+
+    def on_torque_request(self, on: bool, accepted: bool) -> None:
+        """The station asked the bridge for torque on or off; ``accepted``: it was queued."""
+        with self._lock:
+            if accepted:
+                self.torque = {"state": "on" if on else "off", "why": "asked from the station"}
+                self._changed()
 
     # -- readers ------------------------------------------------------------------
     def wait_for_change(self, seen: int, timeout: float) -> int:
@@ -245,23 +299,40 @@ class StationState:
                                "displacement": list(view.displacement),
                                "candidate": view.candidate, "hold": hold,
                                "age": None if view.received is None else now - view.received}
+                hands[hand]["stale"] = view.received is None or now - view.received > STALE_AFTER["hands"]
             body = self._fresh_body(now)
             link = None
             if self.link is not None:
                 link = dict(self.link, frames_per_s=self.frames_per_s,
-                            age=now - self.link["received"], upper_arm_loads=dict(self.loads))
+                            age=now - self.link["received"], upper_arm_loads=dict(self.loads),
+                            changes=self.link_changes,
+                            stale=now - self.link["received"] > STALE_AFTER["link"],
+                            torque=dict(self.torque),
+                            torque_off=self.link["profile"] in TORQUE_OFF_PROFILES)
                 link.pop("received")
+            gait = None
+            if self.gait is not None:
+                age = now - self.gait_received
+                gait = dict(self.gait, age=age, stale=age > STALE_AFTER["gait"])
+            joints_age = None
+            received = self._joints_received.get(self.joints_source)
+            if received is not None:
+                joints_age = now - received
             return {
                 "version": self.version,
                 "model_version": self.model_version,
+                "waiting": self.gait is None and self.link is None and not self.joints,
+                "stale_after": dict(STALE_AFTER),
                 "joints": {"positions": dict(self.joints), "stamp": self.joints_stamp,
-                           "source": self.joints_source},
+                           "source": self.joints_source, "age": joints_age},
                 "body": body,
                 "ball": None if self.ball is None else {"position": self.ball["position"]},
                 "hands": hands,
-                "gait": self.gait,
+                "gait": gait,
                 "decisions": list(self.decisions),
                 "recognised": list(self.recognised),
+                "ignored": list(self.ignored),
+                "gait_types": dict(self.gait_types),
                 "link": link,
             }
 
@@ -279,7 +350,8 @@ class StationState:
             source, pose = "kinematic", kinematic
         else:
             return None
-        return {"position": pose["position"], "yaw": pose["yaw"], "source": source}
+        return {"position": pose["position"], "yaw": pose["yaw"], "source": source,
+                "age": now - pose["received"]}
 
 
 def gesture_view_config(config: GestureConfig) -> dict:

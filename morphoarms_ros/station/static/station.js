@@ -96,6 +96,12 @@
     const model = station.model, snap = station.snapshot;
     ctx.clearRect(0, 0, canvas.width, canvas.height);
     if (!model) return;
+    if (!snap || !snap.joints.source) {  // no joint ever arrived: draw no made-up pose
+      ctx.fillStyle = "#667"; ctx.font = "18px system-ui";
+      ctx.fillText("waiting for the robot", canvas.width / 2 - 90, canvas.height / 2);
+      station.rendered = {joints: {}, stamp: 0, base: [0, 0, 0, 0], frames: {}};
+      return;
+    }
     const angles = snap ? snap.joints.positions : {};
     const body = snap && snap.body ? snap.body : {position: [0, 0, 0], yaw: 0};
     const base = [body.position[0], body.position[1], body.position[2], body.yaw];
@@ -238,13 +244,58 @@
   }
 
   // ---------------------------------------------------------------- panels
+  // ---------------------------------------------------------------- ages
+  // Every value carries the age the station measured, plus the time since this page got
+  // it (so a silent station ages everything too). Past its threshold a panel goes stale.
+  function ageNow(age) {
+    return age === null || age === undefined ? null : age + (performance.now() - station.arrived) / 1000;
+  }
+  function ageText(age) {
+    if (age === null) return "never";
+    return age < 1 ? `${Math.round(age * 1000)} ms ago` : `${age.toFixed(1)} s ago`;
+  }
+  function markPanel(id, ageId, age, limit) {
+    const now = ageNow(age), stale = now === null || now > limit;
+    $(id).classList.toggle("stale", stale);
+    $(id).dataset.stale = stale;
+    $(ageId).textContent = stale ? `stale: ${ageText(now)}` : ageText(now);
+    return stale;
+  }
+  function drawAges() {
+    const snap = station.snapshot;
+    if (!snap) return;
+    const limits = snap.stale_after;
+    const gaitStale = markPanel("gait-panel", "gait-age", snap.gait ? snap.gait.age : null, limits.gait);
+    const linkStale = markPanel("link-panel", "link-age", snap.link ? snap.link.age : null, limits.link);
+    const handAges = ["left", "right"].map((h) => snap.hands[h].age).filter((a) => a !== null);
+    markPanel("hands-panel", "hands-age", handAges.length ? Math.min(...handAges) : null, limits.hands);
+    for (const hand of ["left", "right"]) {
+      const age = ageNow(snap.hands[hand].age);
+      if (age === null || age > limits.hands) {
+        const status = $(`hand-${hand}-status`);
+        status.textContent = age === null ? "no data" : `stale: ${ageText(age)}`;
+        status.className = "badge stale";
+      }
+    }
+    // The 3D view is as fresh as the source of its joints.
+    const jointsLimit = snap.joints.source === "joint_states" ? limits.link : limits.gait;
+    const jointsStale = markPanel("view", "joints-age", snap.joints.age, jointsLimit);
+    const state = $("link-state");
+    if (snap.link && linkStale) { state.textContent = `stale (${ageText(ageNow(snap.link.age))})`; state.className = "stale"; }
+    const busy = $("busy");
+    if (snap.gait && gaitStale) { busy.textContent = `stale: ${ageText(ageNow(snap.gait.age))}`; busy.className = "badge stale"; }
+    station.stale = {gait: gaitStale, link: linkStale, joints: jointsStale};
+  }
+
   function drawGait(gait) {
-    if (!gait) return;
+    $("waiting").hidden = !station.snapshot.waiting;
+    if (!gait) { $("busy").textContent = "waiting for the robot"; $("busy").className = "badge warn"; return; }
     $("mode").textContent = gait.mode;
     const busy = $("busy");
     busy.textContent = gait.busy ? "busy" : "idle"; busy.className = `badge ${gait.busy ? "warn" : "good"}`;
     $("primitive").textContent = gait.primitive || "nothing";
     $("progress").style.width = `${Math.round((gait.busy ? gait.progress : 0) * 100)}%`;
+    $("btn-gait-type").disabled = !station.canPress || gait.busy;
     $("last-command").textContent = gait.last_command || "none";
     const result = $("last-result");
     if (gait.last_command) {
@@ -271,14 +322,40 @@
     const r = list[0];
     $("recognised").textContent = `${r.command} (${r.hand} hand, ${r.mode})`;
   }
+  function drawIgnored(list) {
+    const latest = list && list[0];
+    $("ignored").textContent = latest ? `ignored: ${latest.reason} (${latest.hand} hand ${latest.direction}, ${list.length} so far)` : "";
+    $("ignored").dataset.count = latest ? latest.number : 0;
+  }
+  function drawTorque(link) {
+    const torque = link ? link.torque : {state: "unknown", why: "no link yet"};
+    $("torque-state").textContent = torque.state;
+    $("torque-state").title = torque.why;
+    // Offer torque off only where the firmware has it (morphogear's has no such command).
+    $("btn-torque-off").hidden = !(link && link.torque_off);
+  }
+  function drawGaitTypes(types) {
+    const box = $("gait-type"), select = $("gait-type-choice");
+    if (!types || !types.choices || !types.choices.length) { box.hidden = true; return; }
+    box.hidden = false;
+    const key = types.choices.join(",");
+    if (select.dataset.key !== key) {
+      select.innerHTML = types.choices.map((c) => `<option value="${esc(c)}">${esc(c)}</option>`).join("");
+      select.dataset.key = key;
+      if (types.value) select.value = types.value;
+    }
+    if (types.value !== station.gaitType) { station.gaitType = types.value; if (types.value) select.value = types.value; }
+    box.title = `${types.parameter} on gait_node: ${types.value || "?"}`;
+  }
   function drawLink(link) {
     const state = $("link-state");
-    if (!link) { state.textContent = "no bridge"; $("link").innerHTML = ""; return; }
+    if (!link) { state.textContent = "waiting for the bridge"; state.className = ""; $("link").innerHTML = ""; return; }
     state.textContent = link.state;
+    state.className = link.state === "disconnected" ? "bad-text" : "";
     const loads = Object.entries(link.upper_arm_loads || {}).map(([k, v]) => `${k.split("_")[0]} ${v === null ? "–" : v.toFixed(2)}`).join(", ");
     const rows = [["profile", link.profile], ["port", link.port], ["state", link.state],
       ["frames/s", link.frames_per_s.toFixed(1)], ["errors", `${link.errors} (missing ${link.replies_missing}, checksum ${link.checksum_errors})`],
-      ["reconnects", link.reconnects], ["goals refused", link.goals_rejected],
+      ["reconnects", link.reconnects], ["state changes seen", link.changes], ["goals refused", link.goals_rejected],
       ["round trip", link.round_trip_ms === null ? "–" : link.round_trip_ms.toFixed(1) + " ms"],
       ["upper-arm loads", loads || "–"]];
     $("link").innerHTML = rows.map(([k, v]) => `<tr><td>${k}</td><td>${esc(v)}</td></tr>`).join("");
@@ -286,6 +363,7 @@
 
   function update(snap) {
     station.snapshot = snap;
+    station.arrived = performance.now();
     station.events += 1;
     draw3d();
     jointTable(snap);
@@ -293,11 +371,18 @@
     drawGait(snap.gait);
     drawDecisions(snap.decisions);
     drawRecognised(snap.recognised);
+    drawIgnored(snap.ignored);
     drawLink(snap.link);
+    drawTorque(snap.link);
+    drawGaitTypes(snap.gait_types);
+    drawAges();
   }
+  setInterval(drawAges, 250);
 
   // ---------------------------------------------------------------- buttons
   const ACTIONS = {
+    "stop": {path: "stop", body: () => ({}), confirm: null},  // never asks: it must act at once
+    "gait-type": {path: "gait_type", body: () => ({type: $("gait-type-choice").value}), confirm: null},
     "calibrate": {path: "calibrate", body: () => ({hand: "both"}), confirm: null},
     "mode": {path: "mode", body: () => ({mode: $("btn-mode").dataset.target || "manipulation"}),
              confirm: () => `Switch to ${$("btn-mode").dataset.target || "manipulation"}? The robot will move its limbs.`},
@@ -311,7 +396,7 @@
     $("action-result").textContent = `${action}: waiting…`;
     fetch(`/api/${spec.path}`, {method: "POST", headers: Object.assign({"Content-Type": "application/json"}, headers),
                                body: JSON.stringify(spec.body())})
-      .then((r) => r.json().then((data) => ({status: r.status, data})))
+      .then((r) => r.json().catch(() => ({ok: false, message: `HTTP ${r.status}`})).then((data) => ({status: r.status, data})))
       .then(({data}) => {
         const result = $("action-result");
         result.textContent = `${action}: ${data.ok ? "done" : "failed"}: ${data.message}`;
@@ -340,10 +425,17 @@
   function loadModel() {
     loading = fetch("/api/model", {headers}).then((r) => r.json()).then((model) => {
       station.model = model;
-      station.authorized = model.authorized;
+      // Whether the token is right is asked once, by POST (counted by the station).
+      if (!model.requires_token) return {ok: true, local: true};
+      if (!token) return {ok: false, message: "no token"};
+      return fetch("/api/token", {method: "POST", headers: Object.assign({"Content-Type": "application/json"}, headers),
+                                  body: "{}"}).then((r) => r.json()).catch(() => ({ok: false}));
+    }).then((answer) => {
+      const model = station.model;
+      station.authorized = station.canPress = answer.ok;
       const access = $("access");
-      if (model.requires_token && !model.authorized) {
-        access.textContent = "view-only (no token)"; access.className = "badge warn";
+      if (!answer.ok) {
+        access.textContent = token ? "view-only (wrong token)" : "view-only (no token)"; access.className = "badge warn";
         for (const b of document.querySelectorAll("button[data-action]")) b.disabled = true;
       } else {
         access.textContent = model.requires_token ? "token accepted" : "loopback";
@@ -359,14 +451,25 @@
     return loading;
   }
 
-  loadModel().then(() => {
-    const events = new EventSource("/api/events");
-    events.onopen = () => { $("connection").textContent = "live"; $("connection").className = "badge good"; };
-    events.onerror = () => { $("connection").textContent = "reconnecting…"; $("connection").className = "badge bad"; };
+  // The browser's EventSource retries by itself after a dropped stream but gives up for
+  // good after an error status (a 503, a station restarting): then the page opens a new
+  // one itself, after 1 s, 2 s, ... at most 5 s, for as long as it is open.
+  let retry = 1000;
+  function connect() {
+    const events = station.source = new EventSource("/api/events");
+    events.onopen = () => { $("connection").textContent = "live"; $("connection").className = "badge good"; retry = 1000; };
+    events.onerror = () => {
+      $("connection").textContent = "reconnecting…"; $("connection").className = "badge bad";
+      if (events.readyState === EventSource.CLOSED) {
+        station.reconnects = (station.reconnects || 0) + 1;
+        setTimeout(connect, retry); retry = Math.min(5000, retry * 2);
+      }
+    };
     events.onmessage = (e) => {
       const snap = JSON.parse(e.data);
       if (snap.model_version !== station.model.model_version && !loading) loadModel().then(() => update(snap));
       else if (!loading) update(snap);
     };
-  });
+  }
+  loadModel().then(connect);
 })();
