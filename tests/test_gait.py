@@ -290,6 +290,31 @@ def test_cancel_rotation_returns_safely_to_stance_from_where_it_was():
         assert engine.pop_events()[-1].kind == "finished"
 
 
+@pytest.mark.parametrize("word, mode", [("step_forward", Mode.LOCOMOTION), ("rotate_left", Mode.LOCOMOTION),
+                                        ("switch_mode", Mode.LOCOMOTION), ("switch_mode", Mode.MANIPULATION),
+                                        ("arm_up", Mode.MANIPULATION)])
+def test_stop_holds_the_pose_the_primitive_had_reached(word, mode):
+    engine = GaitEngine(CONFIG, mode)
+    result = engine.command(word, 0.0)
+    assert result.accepted, result.reason
+    t_stop = (result.t_start + result.t_end) / 2
+    before = engine.sample(t_stop)
+    engine.pop_events()
+    stopped = engine.stop(t_stop)
+    assert stopped.accepted and stopped.primitive == word and "holding the present pose" in stopped.reason
+    assert [(e.kind, e.primitive, e.t_end) for e in engine.pop_events()] == [("cancelled", word, t_stop)]
+    assert not engine.busy(t_stop)
+    # Held: the same pose now and long after, within the limits; the mode has not switched.
+    for t in (t_stop, t_stop + 1.0, result.t_end + 100.0):
+        assert engine.sample(t) == pytest.approx(before)
+    CONFIG.limits.check_all(before)
+    assert engine.mode == mode
+    status = engine.status(t_stop)
+    assert status.last_command == "stop" and status.last_accepted
+    # The next command plans from the held pose.
+    assert engine.stop(t_stop + 2.0).reason.startswith("nothing running")
+
+
 def test_events_and_progress():
     engine = GaitEngine(CONFIG)
     result = engine.command("step_forward", 10.0)

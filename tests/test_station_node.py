@@ -26,6 +26,9 @@ from helpers import spinning, wait_for
 pytestmark = pytest.mark.ros
 
 
+TOKEN = "Jq7-Vd2xR9kLw4sT0bYp8nZc3Hf6Ma1E"  # 32 characters of base64url
+
+
 def _station(context, **params) -> OperatorStation:
     overrides = {"port": 0, **params}
     return OperatorStation(context=context, parameter_overrides=[
@@ -154,8 +157,8 @@ def test_buttons_call_the_real_services(robot):
     # No hand pose was ever seen: the gesture node says why it cannot calibrate.
     status, answer = _post(url + "api/calibrate", {"hand": "both"})
     assert status == 409 and not answer["ok"] and answer["message"], answer
-    # Wrong requests get one sentence each.
-    assert _post(url + "api/mode", {"mode": "flying"})[0] == 409
+    # Wrong requests get 400 and one sentence each.
+    assert _post(url + "api/mode", {"mode": "flying"})[0] == 400
     assert "unknown mode" in _post(url + "api/mode", {"mode": "flying"})[1]["message"]
     assert "not a mode" in _post(url + "api/mode", {"mode": "transition"})[1]["message"]
     assert "on: true or false" in _post(url + "api/torque", {"on": "yes"})[1]["message"]
@@ -174,7 +177,7 @@ def test_a_button_without_its_node_says_so(ros_context):
 
 def test_with_a_token_required_requests_without_it_are_view_only(ros_context, tmp_path):
     token_file = tmp_path / "token"
-    token_file.write_text("a-long-enough-station-token")
+    token_file.write_text(TOKEN)
     token_file.chmod(0o600)
     station = _station(ros_context, require_token=True, token_file=str(token_file))
     try:
@@ -183,18 +186,18 @@ def test_with_a_token_required_requests_without_it_are_view_only(ros_context, tm
             # Watching needs no token.
             assert _get(url + "api/state")["version"] >= 0
             model = _get(url + "api/model")
-            assert model["requires_token"] and not model["authorized"]
-            for headers in ({}, {TOKEN_HEADER: "a-long-enough-station-tokeN"}, {TOKEN_HEADER: ""}):
+            assert model["requires_token"] and "authorized" not in model  # no token oracle
+            for headers in ({}, {TOKEN_HEADER: TOKEN[:-1] + "X"}, {TOKEN_HEADER: ""}):
                 status, answer = _post(url + "api/torque", {"on": False}, headers)
                 assert status == 403 and "view-only" in answer["message"]
             # With the token the request reaches the action (no bridge runs: it says so).
-            status, answer = _post(url + "api/torque", {"on": False},
-                                   {TOKEN_HEADER: "a-long-enough-station-token"})
+            status, answer = _post(url + "api/torque", {"on": False}, {TOKEN_HEADER: TOKEN})
             assert status == 409 and "/bridge/torque is not available" in answer["message"]
-            request = urllib.request.Request(url + "api/model",
-                                             headers={TOKEN_HEADER: "a-long-enough-station-token"})
-            assert json.load(urllib.request.urlopen(request, timeout=30))["authorized"]
-            assert station.server.requests_refused == 3
+            # Whether a token is right is asked by POST, and every wrong one is counted.
+            assert _post(url + "api/token", {}, {TOKEN_HEADER: TOKEN})[0] == 200
+            assert _post(url + "api/token", {}, {TOKEN_HEADER: "guess"})[0] == 403
+            assert station.server.requests_refused == 4
+            assert station.server.refusals == {"token": 4}
     finally:
         station.close()
 
@@ -218,6 +221,15 @@ def test_other_pages_and_hosts_cannot_press_buttons(ros_context):
             with pytest.raises(urllib.error.HTTPError) as error:
                 urllib.request.urlopen(request, timeout=30)
             assert error.value.code == 403
+            # A browser's own word that another site sent it.
+            status, answer = _post(url + "api/torque", {"on": False}, {"Sec-Fetch-Site": "cross-site"})
+            assert status == 403 and "cross-site" in answer["message"]
+            status, answer = _post(url + "api/torque", {"on": False},
+                                   {"Sec-Fetch-Site": "same-site", "Origin": f"http://127.0.0.1:{int(host.split(':')[1]) + 1}"})
+            assert status == 403
+            headers = urllib.request.urlopen(url, timeout=30).headers
+            assert "frame-ancestors 'none'" in headers["Content-Security-Policy"]
+            assert headers["X-Frame-Options"] == "DENY"
             page = urllib.request.urlopen(url, timeout=30).read().decode()
             assert "/static/station.js" in page and "http" not in page.split("<body>")[1].replace(
                 'xmlns="http', "")  # nothing loaded from elsewhere
@@ -225,7 +237,7 @@ def test_other_pages_and_hosts_cannot_press_buttons(ros_context):
         station.close()
 
 
-def test_the_number_of_watching_pages_is_bounded(ros_context, monkeypatch):
+def test_a_new_viewer_pushes_out_the_oldest_instead_of_being_refused(ros_context, monkeypatch):
     from morphoarms_ros.station import server
 
     monkeypatch.setattr(server, "MAX_STREAMS", 2)
@@ -233,15 +245,18 @@ def test_the_number_of_watching_pages_is_bounded(ros_context, monkeypatch):
     try:
         with spinning(ros_context, station):
             url = station.server.url + "api/events"
-            streams = [urllib.request.urlopen(url, timeout=30) for _ in range(2)]
+            first, second = (urllib.request.urlopen(url, timeout=30) for _ in range(2))
+            assert first.readline().startswith(b"retry: ")  # the browser reconnects by itself
             assert wait_for(lambda: station.server.streams == 2, 30)
-            with pytest.raises(urllib.error.HTTPError) as error:
-                urllib.request.urlopen(url, timeout=30)
-            assert error.value.code == 503
-            streams[0].close()
-            assert wait_for(lambda: station.server.streams == 1, 30)
-            streams.append(urllib.request.urlopen(url, timeout=30))
-            for stream in streams:
+            third = urllib.request.urlopen(url, timeout=30)
+            assert third.status == 200
+            assert third.readline().startswith(b"retry: ")
+            # The oldest stream was ended to make way.
+            assert wait_for(lambda: station.server.streams_evicted == 1, 30)
+            while first.readline():
+                pass  # ends: the server closed it
+            assert station.server.streams == 2
+            for stream in (second, third):
                 stream.close()
     finally:
         station.close()
@@ -282,3 +297,212 @@ def test_morphoarms_station_refuses_in_one_sentence(args, message):
     assert result.returncode != 0
     assert result.stderr.strip().startswith(message), result.stderr
     assert "Traceback" not in result.stderr
+
+
+# -- the HTTP defences, byte by byte ---------------------------------------------------------
+def _raw(port: int, data: bytes, timeout: float = 30.0) -> tuple[bytes, bool]:
+    """Send ``data`` on one connection; (everything answered, whether the server closed it)."""
+    import socket
+
+    with socket.create_connection(("127.0.0.1", port), timeout=timeout) as sock:
+        sock.sendall(data)
+        answer = b""
+        while True:
+            try:
+                chunk = sock.recv(65536)
+            except TimeoutError:
+                return answer, False
+            if not chunk:
+                return answer, True
+            answer += chunk
+
+
+def _request(port: int, method: str, path: str, body: bytes = b"", headers: dict | None = None) -> bytes:
+    lines = [f"{method} {path} HTTP/1.1", f"Host: 127.0.0.1:{port}"]
+    lines += [f"{k}: {v}" for k, v in (headers or {}).items()]
+    if "Transfer-Encoding" not in (headers or {}):
+        lines.append(f"Content-Length: {len(body)}")
+    return ("\r\n".join(lines) + "\r\n\r\n").encode() + body
+
+
+def _status(answer: bytes) -> int:
+    return int(answer.split(b" ", 2)[1])
+
+
+def test_a_refused_post_cannot_smuggle_a_second_request_in_its_body(robot):
+    port = robot.server.port
+    inner = _request(port, "POST", "/api/mode", json.dumps({"mode": "manipulation"}).encode(),
+                     {"Content-Type": "application/json"})
+    before = robot.server.actions_run
+    for headers in ({"Origin": "http://evil.example"}, {"Sec-Fetch-Site": "cross-site"},
+                    {"Content-Type": "text/plain"}):
+        headers = {"Content-Type": "application/json", **headers}
+        answer, closed = _raw(port, _request(port, "POST", "/api/mode", inner, headers))
+        # One answer, the refusal, and the connection closed: the body was never parsed
+        # as a request.
+        assert answer.count(b"HTTP/1.1 ") == 1 and _status(answer) in (403, 415), answer
+        assert closed
+    # The same, chunked: the chunk is neither run with {} nor parsed as the next request.
+    chunked = _request(port, "POST", "/api/mode", f"{len(inner):x}\r\n".encode() + inner + b"\r\n0\r\n\r\n",
+                       {"Content-Type": "application/json", "Transfer-Encoding": "chunked",
+                        "Origin": "http://evil.example"})
+    answer, closed = _raw(port, chunked)
+    assert answer.count(b"HTTP/1.1 ") == 1 and _status(answer) == 403 and closed
+    assert robot.server.actions_run == before
+    # A chunked body from the page itself is read whole (not taken as {}).
+    body = json.dumps({"mode": "flying"}).encode()
+    answer, _ = _raw(port, _request(port, "POST", "/api/mode", f"{len(body):x}\r\n".encode() + body + b"\r\n0\r\n\r\n",
+                                    {"Content-Type": "application/json", "Transfer-Encoding": "chunked",
+                                     "Connection": "close"}))
+    assert _status(answer) == 400 and b"unknown mode" in answer
+    assert (_get(robot.server.url + "api/state")["gait"] or {}).get("mode") != "manipulation"
+
+
+@pytest.mark.parametrize("path, body", [
+    ("/api/calibrate", b'{"hand": ["left"]}'),
+    ("/api/calibrate", b'{"hand": {"a": 1}}'),
+    ("/api/mode", b"[" * 2000 + b"]" * 2000),
+    ("/api/mode", b'{"mode": 5}'),
+    ("/api/mode", b'["manipulation"]'),
+    ("/api/mode", b'"manipulation"'),
+    ("/api/mode", b"\xff\xfe{}"),
+    ("/api/mode", b'{"mode": "manipulation"'),
+    ("/api/torque", b'{"on": null}'),
+    ("/api/torque", b'{"on": 1}'),
+    ("/api/gait_type", b'{"type": {}}'),
+])
+def test_bad_json_shapes_get_400(robot, path, body):
+    answer, _ = _raw(robot.server.port, _request(robot.server.port, "POST", path, body, {
+        "Content-Type": "application/json", "Connection": "close"}))
+    assert _status(answer) == 400, answer
+    message = json.loads(answer.split(b"\r\n\r\n", 1)[1])["message"]
+    assert message and "Traceback" not in message
+
+
+def test_half_open_connections_do_not_lock_the_page_out(ros_context):
+    """500 connections that never finish a request: the oldest idle ones are closed to make
+    way, and the page still answers (benchmarks/bench_station.py times it)."""
+    import socket
+
+    from morphoarms_ros.station import server
+
+    station = _station(ros_context)
+    sockets = []
+    try:
+        with spinning(ros_context, station):
+            for _ in range(500):
+                sock = socket.create_connection(("127.0.0.1", station.server.port), timeout=30)
+                sock.sendall(b"GET / HTTP/1.1\r\nHost: 127.0.0.1\r\nX-Slow: ")  # never finished
+                sockets.append(sock)
+            state = _get(station.server.url + "api/state")
+            assert state["version"] >= 0
+            assert wait_for(lambda: station.server.connections_evicted >= 500 - server.MAX_CONNECTIONS, 30)
+    finally:
+        for sock in sockets:
+            sock.close()
+        station.close()
+
+
+def test_a_connection_that_sends_no_request_is_closed(ros_context, monkeypatch):
+    from morphoarms_ros.station import server
+
+    monkeypatch.setattr(server, "IDLE_TIMEOUT", 0.5)
+    station = _station(ros_context)
+    try:
+        with spinning(ros_context, station):
+            answer, closed = _raw(station.server.port, b"GET / HTTP/1.1\r\nHost: 127.0.0.1", timeout=60)
+            assert closed and answer == b""
+    finally:
+        station.close()
+
+
+# -- Stop and the gait type -------------------------------------------------------------------
+def test_stop_cancels_the_step_and_holds_the_present_pose(ros_context):
+    import threading
+
+    from sensor_msgs.msg import JointState
+
+    from firmware_bridge.joints import JOINT_NAMES
+
+    gait = GaitNode(context=ros_context, parameter_overrides=[Parameter("idle_publish_rate", value=20.0)])
+    station = _station(ros_context)
+    probe = rclpy.create_node("station_stop_probe", context=ros_context)
+    received: list[dict] = []
+    lock = threading.Lock()
+
+    def on_joints(msg):
+        with lock:
+            received.append(dict(zip(msg.name, msg.position)))
+
+    probe.create_subscription(JointState, topics.JOINT_COMMANDS, on_joints, 50)
+    command_pub = probe.create_publisher(GestureCommand, topics.GESTURE_COMMANDS, 10)
+    url = station.server.url
+    try:
+        with spinning(ros_context, gait, station, probe):
+            assert wait_for(lambda: station._stop.service_is_ready(), 30)
+            assert wait_for(lambda: len(received) > 0, 30)
+            stance = received[-1]
+            command_pub.publish(GestureCommand(hand=GestureCommand.RIGHT, command="step_forward"))
+            assert wait_for(lambda: ((_get(url + "api/state")["gait"] or {}).get("progress") or 0) > 0.2, 60)
+            status, answer = _post(url + "api/stop", {})
+            assert status == 200 and "stopped step_forward" in answer["message"], answer
+            assert wait_for(lambda: not _get(url + "api/state")["gait"]["busy"], 30)
+            with lock:
+                count = len(received)
+            assert wait_for(lambda: len(received) >= count + 5, 30)
+            with lock:
+                held = received[count:]
+            # Every goal after the stop is the same pose, and it is not the stance: the
+            # limbs stay where the step had brought them.
+            assert all(h == held[0] for h in held)
+            assert max(abs(held[0][n] - stance[n]) for n in JOINT_NAMES) > 1e-3
+            state = _get(url + "api/state")
+            assert state["gait"]["mode"] == "locomotion"
+            # Idle, Stop holds the resting pose and says so.
+            status, answer = _post(url + "api/stop", {})
+            assert status == 200 and "nothing running" in answer["message"]
+    finally:
+        probe.destroy_node()
+        station.close()
+
+
+def test_the_gait_type_switch_sets_gait_nodes_parameter(ros_context):
+    """The switch reads its choices from the parameter's descriptor; here it drives a
+    parameter gait_node has today with choices (step.xi_formula), as it will drive gait.type."""
+    gait = GaitNode(context=ros_context, parameter_overrides=[Parameter("time_scale", value=0.5)])
+    station = _station(ros_context, gait_type_parameter="step.xi_formula", gesture_poll_period=0.1)
+    probe = rclpy.create_node("station_gait_type_probe", context=ros_context)
+    command_pub = probe.create_publisher(GestureCommand, topics.GESTURE_COMMANDS, 10)
+    url = station.server.url
+    try:
+        with spinning(ros_context, gait, station, probe):
+            assert wait_for(lambda: _get(url + "api/state")["gait_types"].get("value") == "paper", 30)
+            types = _get(url + "api/state")["gait_types"]
+            assert types["parameter"] == "step.xi_formula"
+            assert types["choices"] == ["paper", "corrected", "straight"]
+            status, answer = _post(url + "api/gait_type", {"type": "straight"})
+            assert status == 200 and "now straight" in answer["message"], answer
+            assert gait.get_parameter("step.xi_formula").value == "straight"
+            assert _post(url + "api/gait_type", {"type": "flying"})[0] == 400
+            # Refused while a primitive runs, with the reason.
+            command_pub.publish(GestureCommand(hand=GestureCommand.RIGHT, command="step_forward"))
+            assert wait_for(lambda: (_get(url + "api/state")["gait"] or {}).get("busy"), 30)
+            status, answer = _post(url + "api/gait_type", {"type": "paper"})
+            assert status == 409 and "while step_forward runs" in answer["message"], answer
+            assert gait.get_parameter("step.xi_formula").value == "straight"
+    finally:
+        probe.destroy_node()
+        station.close()
+
+
+def test_without_the_parameter_there_is_no_gait_type_switch(ros_context):
+    gait = GaitNode(context=ros_context)
+    station = _station(ros_context, gesture_poll_period=0.1)  # gait.type: not in this gait_node
+    try:
+        with spinning(ros_context, gait, station):
+            assert wait_for(lambda: station._gait_describe.service_is_ready(), 30)
+            status, answer = _post(station.server.url + "api/gait_type", {"type": "paper"})
+            assert status == 409 and "does not offer gait.type" in answer["message"]
+            assert _get(station.server.url + "api/state")["gait_types"] == {}
+    finally:
+        station.close()

@@ -131,6 +131,8 @@ class StationServer:
         self.connections_evicted = 0
         self._pool = concurrent.futures.ThreadPoolExecutor(ACTION_WORKERS, "station-action")
         self._actions_running = 0
+        #: Actions that ran (whatever their answer): what a refused request must not change.
+        self.actions_run = 0
         self._loop: asyncio.AbstractEventLoop | None = None
         self._thread: threading.Thread | None = None
         self._watcher: threading.Thread | None = None
@@ -421,6 +423,7 @@ class StationServer:
             return self._refuse(request, 503, "busy", "the station is still answering other "
                                                        "presses; try again")
         self._actions_running += 1
+        self.actions_run += 1
         try:
             ok, message = await asyncio.get_running_loop().run_in_executor(self._pool, action, body)
         except BadRequest as exc:
