@@ -223,7 +223,8 @@ def test_without_the_token_the_page_is_view_only(tmp_path):
         browser.get(plain)
         _wait(browser, "window.station && window.station.model")
         assert _text(browser, "#access") == "view-only (no token)"
-        assert not browser.find_element("id", "btn-torque-off").is_enabled()
+        assert not browser.find_element("id", "btn-stop").is_enabled()
+        assert not browser.find_element("id", "btn-mode").is_enabled()
         answer = browser.execute_script(
             "return fetch('/api/torque', {method: 'POST', headers: {'Content-Type': 'application/json'},"
             " body: JSON.stringify({on: false})}).then(r => r.status);")
@@ -232,11 +233,11 @@ def test_without_the_token_the_page_is_view_only(tmp_path):
         _wait(browser, "window.station && window.station.model")
         assert _text(browser, "#access") == "token accepted"
         assert "token" not in browser.current_url  # taken out of the address bar
-        _click(browser, "btn-torque-off")
+        _click(browser, "btn-torque-on")
         _click(browser, "confirm-yes")
         # Authorised: the request reaches the service call, whose answer is shown (whether a
         # bridge runs in this domain or not), and is no longer refused as view-only.
-        _wait(browser, "/^torque-off: (done|failed): /.test(document.getElementById('action-result').textContent)")
+        _wait(browser, "/^torque-on: (done|failed): /.test(document.getElementById('action-result').textContent)")
         assert "view-only" not in _text(browser, "#action-result")
     finally:
         if browser is not None:

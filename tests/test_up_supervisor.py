@@ -54,11 +54,50 @@ def test_a_process_that_keeps_dying_is_restarted_with_backoff_then_given_up(tmp_
                             policy=FAST, out=out)
     assert supervisor.run(threading.Event()) == 1
     text = out.getvalue()
-    assert "dying exited with code 3 (lost the device); restarting in 0.0 s (restart 1 of 2)" in text
-    assert "(restart 2 of 2)" in text
+    assert ("dying exited with code 3 (lost the device); restarting in 0.0 s "
+            "(restart 1 of 2 within 60 s)") in text
+    assert "(restart 2 of 2 within 60 s)" in text
     assert text.strip().splitlines()[-1].endswith(
-        "error: dying died 3 times (last: lost the device); giving up")
+        "error: dying died 3 times within 60 s (last: lost the device); giving up")
     assert "stopping steady" in text  # what still ran was stopped
+
+
+def _dead_child(supervisor, code: str):
+    """The supervisor's only child, run once to its end (``code`` decides how it ends)."""
+    import subprocess
+
+    child = supervisor.children[0]
+    child.proc = subprocess.Popen([sys.executable, "-c", code])
+    child.proc.wait()
+    return child
+
+
+def test_the_restart_budget_is_a_window_not_a_lifetime():
+    import pytest
+
+    from morphoarms_ros.bringup.supervisor import StartError
+
+    policy = Policy(max_restarts=2, restart_window=60.0, backoff_min=0.01, backoff_max=0.02)
+    # Deaths 70 s apart: each finds the window empty, however many there are.
+    supervisor = Supervisor([_python("flaky", "")], lambda launch: True, policy=policy, out=io.StringIO())
+    for i in range(10):
+        supervisor._on_death(_dead_child(supervisor, "import sys; sys.exit(2)"), now=70.0 * i)
+    assert supervisor.children[0].restarts == 10
+    # Three deaths within 60 s: the third is one too many.
+    supervisor = Supervisor([_python("flaky", "")], lambda launch: True, policy=policy, out=io.StringIO())
+    supervisor._on_death(_dead_child(supervisor, "import sys; sys.exit(2)"), now=0.0)
+    supervisor._on_death(_dead_child(supervisor, "import sys; sys.exit(2)"), now=30.0)
+    with pytest.raises(StartError, match="died 3 times within 60 s"):
+        supervisor._on_death(_dead_child(supervisor, "import sys; sys.exit(2)"), now=59.0)
+
+
+def test_a_killed_process_is_reported_by_its_signal():
+    out = io.StringIO()
+    supervisor = Supervisor([_python("victim", "")], lambda launch: True, policy=FAST, out=out)
+    child = _dead_child(supervisor, "import os, signal; print('error: an old complaint', flush=True); "
+                                    "os.kill(os.getpid(), signal.SIGKILL)")
+    supervisor._on_death(child, now=0.0)
+    assert "victim was killed by SIGKILL; restarting" in out.getvalue()
 
 
 def test_a_requested_stop_ends_everything_in_reverse_order(tmp_path):

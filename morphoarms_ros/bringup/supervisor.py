@@ -25,7 +25,10 @@ from morphoarms_ros.bringup.table import Launch
 @dataclass(frozen=True)
 class Policy:
     start_timeout: float = 60.0    # a loaded 2-core machine starts a node in 0.5 to 5 s
+    #: A node may die this many times within ``restart_window`` seconds and be restarted;
+    #: one more death in the window ends the run (a long run's crashes do not add up).
     max_restarts: int = 5
+    restart_window: float = 60.0
     backoff_min: float = 0.5
     backoff_max: float = 8.0
     stop_timeout: float = 10.0
@@ -41,6 +44,8 @@ class Child:
     proc: subprocess.Popen | None = None
     recent: collections.deque = field(default_factory=lambda: collections.deque(maxlen=40))
     restarts: int = 0
+    #: When it died, within the restart window.
+    deaths: collections.deque = field(default_factory=collections.deque)
     restart_at: float | None = None
     ready: bool = False
     reader: threading.Thread | None = None
@@ -54,8 +59,14 @@ class Child:
 
 
 def error_sentence(lines: Sequence[str], returncode: int | None) -> str:
-    """The one line that says why a process ended: its last ``error:`` line, else its last
-    line that names an error, else its exit code."""
+    """The one line that says why a process ended: the signal that killed it, else its last
+    ``error:`` line, else its last line that names an error, else its exit code."""
+    if returncode is not None and returncode < 0:
+        try:
+            name = signal.Signals(-returncode).name
+        except ValueError:
+            name = f"signal {-returncode}"
+        return f"killed by {name}"
     text = [line.strip() for line in lines if line.strip()]
     for line in reversed(text):
         if line.lower().startswith("error:"):
@@ -94,8 +105,14 @@ class Supervisor:
     # -- output -------------------------------------------------------------------
     def say(self, line: str, name: str = "up") -> None:
         with self._print_lock:
-            self._out.write(f"[{name.ljust(self._width)}] {line}\n")
-            self._out.flush()
+            if self._out is None:
+                return
+            try:
+                self._out.write(f"[{name.ljust(self._width)}] {line}\n")
+                self._out.flush()
+            except (OSError, ValueError):
+                # The terminal went away (a hang-up): the ordered stop goes on without it.
+                self._out = None
 
     def _read(self, child: Child, stream) -> None:
         for line in stream:
@@ -143,13 +160,19 @@ class Supervisor:
     def _on_death(self, child: Child, now: float) -> None:
         code = child.proc.returncode
         why = self._why_ended(child)
-        if child.restarts >= self.policy.max_restarts:
-            raise StartError(f"{child.name} died {child.restarts + 1} times (last: {why}); "
-                             f"giving up")
+        window = self.policy.restart_window
+        while child.deaths and now - child.deaths[0] > window:
+            child.deaths.popleft()
+        child.deaths.append(now)
+        if len(child.deaths) > self.policy.max_restarts:
+            raise StartError(f"{child.name} died {len(child.deaths)} times within {window:g} s "
+                             f"(last: {why}); giving up")
         child.restarts += 1
-        delay = min(self.policy.backoff_max, self.policy.backoff_min * 2 ** (child.restarts - 1))
-        self.say(f"{child.name} exited with code {code} ({why}); restarting in {delay:.1f} s "
-                 f"(restart {child.restarts} of {self.policy.max_restarts})")
+        recent = len(child.deaths)
+        delay = min(self.policy.backoff_max, self.policy.backoff_min * 2 ** (recent - 1))
+        how = f"was {why}" if code is not None and code < 0 else f"exited with code {code} ({why})"
+        self.say(f"{child.name} {how}; restarting in {delay:.1f} s "
+                 f"(restart {recent} of {self.policy.max_restarts} within {window:g} s)")
         child.proc = None
         child.restart_at = now + delay
 
