@@ -122,7 +122,10 @@ def test_error_sentence_names_the_cause():
         == "parameter time_scale = 0.0 is out of range"
     assert error_sentence(["Traceback (most recent call last):", "  File x", "RCLError: bad file"], 1) \
         == "RCLError: bad file"
-    assert error_sentence([], -9) == "it exited with code -9"
+    assert error_sentence([], 3) == "it exited with code 3"
+    # A killed node's last line is not why it ended: the signal is.
+    assert error_sentence(["error: an old complaint"], -9) == "killed by SIGKILL"
+    assert error_sentence([], -15) == "killed by SIGTERM"
 
 
 # -- the command -------------------------------------------------------------------------
@@ -133,6 +136,47 @@ def test_a_missing_serial_port_is_one_sentence(tmp_path):
     assert result.stderr.strip() == (f"up: serial_bridge_node cannot start: the serial port "
                                      f"{tmp_path / 'ttyNONE'} does not exist")
     assert "Traceback" not in result.stdout + result.stderr
+
+
+def test_without_port_the_configured_serial_port_is_checked_too(tmp_path):
+    folder = config_copy(tmp_path, {})
+    result = subprocess.run([str(VENV_BIN / "morphoarms"), "up", "--station"], capture_output=True,
+                            text=True, timeout=120, env=dict(os.environ, MORPHOARMS_CONFIG_DIR=str(folder)))
+    assert result.returncode == 2
+    assert result.stderr.strip().startswith("up: serial_bridge_node cannot start: the serial port "
+                                            "/dev/serial/by-id/"), result.stderr
+    assert result.stdout == ""  # nothing started
+
+
+@pytest.mark.parametrize("kind, option, message", [
+    ("tcp", "--station-port", "operator_station cannot start: TCP port {port} on 127.0.0.1 is taken"),
+    ("udp", "--relay-port", "mocap_relay_node cannot start: UDP port {port} on 127.0.0.1 is taken"),
+])
+def test_a_taken_port_is_found_before_anything_starts(tmp_path, kind, option, message):
+    import socket
+
+    folder = free_ports_config(tmp_path)
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM if kind == "tcp" else socket.SOCK_DGRAM) as holder:
+        holder.bind(("127.0.0.1", 0))
+        if kind == "tcp":
+            holder.listen()
+        port = holder.getsockname()[1]
+        result = subprocess.run([str(VENV_BIN / "morphoarms"), "up", "--sim", "--station", option, str(port)],
+                                capture_output=True, text=True, timeout=120,
+                                env=dict(os.environ, MORPHOARMS_CONFIG_DIR=str(folder)))
+    assert result.returncode == 2, result.stdout + result.stderr
+    assert result.stderr.strip().startswith("up: " + message.format(port=port)), result.stderr
+    assert result.stdout == ""  # nothing started
+
+
+def test_the_station_and_relay_options_reach_their_nodes(tmp_path):
+    launches = plan(Options(station=True, relay_port=51002, station_interface="0.0.0.0", station_port=0,
+                            station_token_file="/etc/morphoarms/token", station_allow_remote=True))
+    overrides = {launch.name: dict(launch.overrides) for launch in launches}
+    assert overrides["mocap_relay_node"] == {"port": 51002}
+    assert overrides["operator_station"] == {"interface": "0.0.0.0", "port": 0,
+                                             "token_file": "/etc/morphoarms/token", "allow_remote": True}
+    assert overrides["gait_node"] == {}
 
 
 def test_physics_is_refused_clearly_when_absent_or_without_sim():
@@ -166,17 +210,23 @@ def test_a_node_with_bad_params_ends_up_with_its_error(tmp_path):
 @pytest.mark.ros
 @pytest.mark.slow
 def test_up_restarts_a_dead_node_and_stops_everything_in_order(tmp_path):
-    proc = start_up("--sim", "--station", env={"MORPHOARMS_CONFIG_DIR": str(free_ports_config(tmp_path))},
-               cwd=tmp_path)
+    runs = tmp_path / "runs"  # where up makes its run folder (the simulator's pty link)
+    runs.mkdir()
+    proc = start_up("--sim", "--station", env={"MORPHOARMS_CONFIG_DIR": str(free_ports_config(tmp_path)),
+                                               "TMPDIR": str(runs)}, cwd=tmp_path)
     out = Output(proc)
     try:
         assert out.wait_for(r"\[up *\] running: "), out.text()
+        assert [p.name.startswith("morphoarms-up-") for p in runs.iterdir()] == [True]
         children = up_children(proc.pid)
         assert set(children) == {entry.name for entry in NODES} - {"twin_node"}, children
         os.kill(children["gait_node"], signal.SIGKILL)
-        assert out.wait_for(r"gait_node exited with code -9 .*restarting in 0\.5 s \(restart 1 of 5\)"), out.text()
+        assert out.wait_for(r"gait_node was killed by SIGKILL; restarting in 0\.5 s "
+                            r"\(restart 1 of 5 within 60 s\)"), out.text()
         assert out.wait_for(r"gait_node is up again"), out.text()
-        proc.send_signal(signal.SIGTERM)  # as systemd stops it (the browser test uses Ctrl-C)
+        # The terminal or SSH session closes: the same ordered stop as Ctrl-C or SIGTERM
+        # (the browser test stops up with Ctrl-C).
+        proc.send_signal(signal.SIGHUP)
         assert proc.wait(timeout=120) == 0, out.text()
     finally:
         if proc.poll() is None:
@@ -188,6 +238,7 @@ def test_up_restarts_a_dead_node_and_stops_everything_in_order(tmp_path):
                      "serial_bridge_node", "stm32_sim"], text
     assert text.strip().endswith("all stopped"), text
     assert "Traceback" not in text, text
+    assert list(runs.iterdir()) == []  # the run folder is gone
     # Every log line is prefixed by its process.
     assert all(re.match(r"\[[\w ]+\] ", line) for line in text.splitlines()), text
 

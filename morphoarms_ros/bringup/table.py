@@ -59,6 +59,13 @@ class Options:
     station: bool = False
     #: Where the simulator's pty symlink goes (``up`` makes a folder of its own for it).
     sim_link: str | None = None
+    #: The relay's UDP port and the station's interface, port and token file (None: the
+    #: params file's).
+    relay_port: int | None = None
+    station_interface: str | None = None
+    station_port: int | None = None
+    station_token_file: str | None = None
+    station_allow_remote: bool = False
 
     def check(self) -> None:
         """Raise ValueError with one sentence for a combination that cannot run."""
@@ -125,9 +132,16 @@ def plan(options: Options, config_dir: Path | None = None) -> list[Launch]:
                 "stm32-sim", "--profile", profile, "--link", str(options.sim_link))))
         sim_overrides = {"profile": profile, "link": str(options.sim_link)}
         bridge_overrides["port"] = str(options.sim_link)
+    relay_overrides = {} if options.relay_port is None else {"port": options.relay_port}
+    station_overrides = {key: value for key, value in (
+        ("interface", options.station_interface), ("port", options.station_port),
+        ("token_file", options.station_token_file),
+        ("allow_remote", True if options.station_allow_remote else None)) if value is not None}
     for entry in selected_nodes(options):
         files = tuple(folder / name for name in entry.params_files)
-        overrides = {"serial_bridge_node": bridge_overrides, TWIN_NAME: sim_overrides}.get(entry.name, {})
+        overrides = {"serial_bridge_node": bridge_overrides, TWIN_NAME: sim_overrides,
+                     "mocap_relay_node": relay_overrides,
+                     "operator_station": station_overrides}.get(entry.name, {})
         launches.append(Launch(entry.name, "node", entry.executable, files, dict(overrides)))
     return launches
 

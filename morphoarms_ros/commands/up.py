@@ -18,8 +18,10 @@ def register(subparsers) -> None:
                     "serial_bridge_node with their params files from config/, each log line "
                     "prefixed by its node. A node that dies is restarted after "
                     f"{policy.backoff_min:g} s, doubling up to {policy.backoff_max:g} s, at most "
-                    f"{policy.max_restarts} times. Ctrl-C or SIGTERM stops them in reverse order, "
-                    "the bridge last. The same nodes as launch/morphoarms.launch.py.")
+                    f"{policy.max_restarts} times within {policy.restart_window:g} s. Ctrl-C, "
+                    "SIGTERM or a hang-up (SIGHUP) stops them in reverse order, the bridge last. "
+                    "The serial port and the relay's and the station's ports are checked before "
+                    "anything starts. The same nodes as launch/morphoarms.launch.py.")
     parser.add_argument("--sim", action="store_true",
                         help="also run the simulated STM32 on a pty and connect the bridge to it")
     parser.add_argument("--physics", action="store_true",
@@ -31,6 +33,17 @@ def register(subparsers) -> None:
                         help="serial device or pyserial URL of the STM32 (default: config/bridge.yaml)")
     parser.add_argument("--station", action="store_true",
                         help="also serve the operator station (config/station.yaml; 127.0.0.1:8080)")
+    parser.add_argument("--relay-port", type=int, default=None, metavar="UDP",
+                        help="UDP port the relay listens on for the tracker (default: config/mocap.yaml)")
+    parser.add_argument("--station-interface", default=None, metavar="ADDR",
+                        help="address the station serves on (default: config/station.yaml, 127.0.0.1)")
+    parser.add_argument("--station-port", type=int, default=None, metavar="TCP",
+                        help="TCP port of the station (default: config/station.yaml, 8080; 0 picks one)")
+    parser.add_argument("--station-token-file", default=None, metavar="FILE",
+                        help="the station's token file (mode 0600, at least 128 bits)")
+    parser.add_argument("--station-allow-remote", action="store_true",
+                        help="let the station serve a non-loopback --station-interface (buttons "
+                             "then need the token)")
     parser.set_defaults(func=run)
 
 
@@ -45,6 +58,54 @@ def check_port(port: str) -> None:
     if not os.access(port, os.R_OK | os.W_OK):
         raise ValueError(f"serial_bridge_node cannot start: no permission to open {port} "
                          f"(add yourself to the dialout group)")
+
+
+def check_network_ports(options, folder=None) -> None:
+    """Bind (and let go of) the relay's UDP port and, with the station, its TCP port, so a
+    taken port is found before anything starts; ValueError with one sentence."""
+    import socket
+
+    from morphoarms_ros import config
+
+    def taken(kind: int, interface: str, port: int) -> str | None:
+        if port == 0:
+            return None
+        family = socket.AF_INET6 if ":" in interface else socket.AF_INET
+        with socket.socket(family, kind) as sock:
+            if kind == socket.SOCK_STREAM:
+                sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # as the server does
+            try:
+                sock.bind((interface, port))
+            except OSError as exc:
+                return exc.strerror or str(exc)
+        return None
+
+    folder = folder or config.config_dir()
+    relay = config.load_node_params(folder / "mocap.yaml", "mocap_relay_node")
+    port = options.relay_port if options.relay_port is not None else int(relay.get("port", 51001))
+    interface = str(relay.get("interface", "127.0.0.1"))
+    source = str(relay.get("source", "vicon_udp"))
+    if source in ("vicon_udp", "json"):
+        why = taken(socket.SOCK_DGRAM, interface, port)
+        if why:
+            raise ValueError(f"mocap_relay_node cannot start: UDP port {port} on {interface} is "
+                             f"taken ({why}); stop what holds it or pass --relay-port")
+    if options.station:
+        station = config.load_node_params(folder / "station.yaml", "operator_station")
+        port = options.station_port if options.station_port is not None else int(station.get("port", 8080))
+        interface = options.station_interface or str(station.get("interface", "127.0.0.1"))
+        why = taken(socket.SOCK_STREAM, interface, port)
+        if why:
+            raise ValueError(f"operator_station cannot start: TCP port {port} on {interface} is "
+                             f"taken ({why}); stop what holds it or pass --station-port")
+
+
+def configured_serial_port(folder=None) -> str:
+    """The port bridge.yaml gives the bridge (what runs without --port)."""
+    from morphoarms_ros import config
+
+    params = config.load_node_params((folder or config.config_dir()) / "bridge.yaml", "serial_bridge_node")
+    return str(params.get("port", ""))
 
 
 def physics_available() -> bool:
@@ -82,11 +143,18 @@ def run(args: argparse.Namespace) -> int:
     try:
         options = Options(sim=args.sim, physics=args.physics, profile=args.profile,
                           port=args.port, station=args.station,
-                          sim_link=str(run_dir / "ttyMORPHO") if run_dir else None)
+                          sim_link=str(run_dir / "ttyMORPHO") if run_dir else None,
+                          relay_port=args.relay_port, station_interface=args.station_interface,
+                          station_port=args.station_port, station_token_file=args.station_token_file,
+                          station_allow_remote=args.station_allow_remote)
         try:
-            if args.port:
-                check_port(args.port)
+            for name, port in (("--relay-port", args.relay_port), ("--station-port", args.station_port)):
+                if port is not None and not 0 <= port <= 65535:
+                    raise ValueError(f"{name} must be 0 to 65535, not {port}")
             launches = plan(options)
+            if not args.sim:  # the configured port is checked like an explicit one
+                check_port(args.port or configured_serial_port())
+            check_network_ports(options)
             for launch in launches:
                 for path in launch.params_files:
                     if not path.is_file():
@@ -117,8 +185,9 @@ def _supervise(launches, options) -> int:
     def request_stop(signum, frame):
         stop.set()
 
-    signal.signal(signal.SIGINT, request_stop)
-    signal.signal(signal.SIGTERM, request_stop)
+    # A closed terminal or SSH session (SIGHUP) stops in order too.
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, request_stop)
     context = rclpy.Context()
     rclpy.init(context=context, args=[])
     observer = rclpy.create_node("morphoarms_up", context=context,
