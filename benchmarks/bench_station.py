@@ -7,7 +7,12 @@ a real headless chromium page):
    and timed by the page's own clock (same machine) once drawn;
 2. the CPU the station costs while the robot walks: ``morphoarms up --sim --station`` with
    a scripted operator stepping continuously, the station process's CPU time over a
-   window without a page and one with a page open (percent of one core; the machine has 2).
+   window without a page and one with a page open (percent of one core; the machine has 2);
+3. the web server alone, today's (aiohttp) beside the one it replaced (``http.server``,
+   taken from git at OLD_SERVER_COMMIT), each in a process of its own over the same
+   StationState: start-up to listening, memory (RSS), ``GET /api/state`` latency, the time
+   the page's state takes to answer with 500 half-open connections held open, and whether
+   a page still gets its event stream after 200 viewers.
 
     scripts/ros-env.sh .venv/bin/python benchmarks/bench_station.py [--quick]
 """
@@ -163,11 +168,117 @@ def bench_cpu(window: float) -> bool:
         shutil.rmtree(tmp, ignore_errors=True)
 
 
+#: The last commit whose station ran on http.server (the comparison of bench_servers).
+OLD_SERVER_COMMIT = "5cd4cd3"
+SERVER_CHILD = r"""
+import sys, time, resource
+t0 = time.monotonic()
+import importlib.util
+spec = importlib.util.spec_from_file_location("server_under_test", sys.argv[1])
+module = importlib.util.module_from_spec(spec); spec.loader.exec_module(module)
+from morphoarms_ros.gestures import load_gesture_config
+from morphoarms_ros.station.access import AccessPolicy
+from morphoarms_ros.station.state import StationState
+state = StationState(load_gesture_config("gestures.yaml"))
+state.on_gait_status(0, False, "", 0.0, "", True, "", 0, 0, time.monotonic())
+server = module.StationServer(state, lambda: {}, {}, AccessPolicy(None), "127.0.0.1", 0)
+server.start()
+rss = int(next(l for l in open("/proc/self/status") if l.startswith("VmRSS")).split()[1]) / 1024
+print(f"listening {server.port} {time.monotonic() - t0:.3f} {rss:.1f}", flush=True)
+while True:
+    state.on_hand("left", True, True, False, False, (0.0, 0.0, 0.0), "", time.monotonic())
+    time.sleep(0.05)
+"""
+
+
+def _get_state(port: int, timeout: float = 30.0) -> float:
+    import socket
+
+    t0 = time.monotonic()
+    with socket.create_connection(("127.0.0.1", port), timeout=timeout) as sock:
+        sock.sendall(f"GET /api/state HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nConnection: close\r\n\r\n".encode())
+        while sock.recv(65536):
+            pass
+    return time.monotonic() - t0
+
+
+def _measure_server(label: str, path: Path) -> dict:
+    import socket
+
+    proc = subprocess.Popen([sys.executable, "-c", SERVER_CHILD, str(path)], stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    figures = {"server": label}
+    held = []
+    try:
+        line = proc.stdout.readline().split()
+        port, figures["start_s"], figures["rss_mb"] = int(line[1]), float(line[2]), float(line[3])
+        latencies = [_get_state(port) * 1e3 for _ in range(200)]
+        figures["state_p50_ms"] = statistics.median(latencies)
+        figures["state_p99_ms"] = percentile(latencies, 99)
+        for _ in range(500):
+            try:
+                sock = socket.create_connection(("127.0.0.1", port), timeout=5)
+                sock.sendall(b"GET / HTTP/1.1\r\nHost: 127.0.0.1\r\nX-Slow: ")
+                held.append(sock)
+            except OSError:
+                break
+        figures["half_open_held"] = len(held)
+        try:
+            figures["state_with_500_half_open_s"] = _get_state(port, timeout=30)
+        except OSError:
+            figures["state_with_500_half_open_s"] = float("inf")
+        for sock in held:
+            sock.close()
+        held = []
+        for _ in range(200):
+            sock = socket.create_connection(("127.0.0.1", port), timeout=5)
+            sock.sendall(f"GET /api/events HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\n\r\n".encode())
+            held.append(sock)
+        with socket.create_connection(("127.0.0.1", port), timeout=30) as sock:
+            sock.sendall(f"GET /api/events HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\n\r\n".encode())
+            figures["page_after_200_viewers"] = sock.recv(200).split(b"\r\n")[0].decode()
+        with open(f"/proc/{proc.pid}/status") as status:
+            figures["threads_with_200_viewers"] = int(next(l for l in status if l.startswith("Threads")).split()[1])
+    finally:
+        for sock in held:
+            sock.close()
+        proc.kill()
+        proc.wait()
+    return figures
+
+
+def bench_servers() -> bool:
+    repo = Path(__file__).resolve().parent.parent
+    tmp = Path(tempfile.mkdtemp(prefix="bench-station-server-"))
+    try:
+        old = tmp / "old_server.py"
+        old.write_text(subprocess.run(["git", "-C", str(repo), "show",
+                                       f"{OLD_SERVER_COMMIT}:morphoarms_ros/station/server.py"],
+                                      capture_output=True, text=True, check=True).stdout)
+        rows = [_measure_server(f"http.server ({OLD_SERVER_COMMIT})", old),
+                _measure_server("aiohttp (now)", repo / "morphoarms_ros/station/server.py")]
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    keys = ["start_s", "rss_mb", "state_p50_ms", "state_p99_ms", "half_open_held",
+            "state_with_500_half_open_s", "page_after_200_viewers", "threads_with_200_viewers"]
+    print("web server alone, old beside new:")
+    print("  " + "".ljust(28) + "".join(r["server"].ljust(34) for r in rows))
+    for key in keys:
+        cells = [f"{r[key]:.3f}" if isinstance(r[key], float) else str(r[key]) for r in rows]
+        print("  " + key.ljust(28) + "".join(c.ljust(34) for c in cells))
+    new = rows[1]
+    return new["state_with_500_half_open_s"] < 1.0 and "200" in new["page_after_200_viewers"]
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="50 commands, 10 s CPU windows")
+    parser.add_argument("--servers-only", action="store_true", help="only the web server comparison")
     args = parser.parse_args(argv)
-    ok = bench_latency(50 if args.quick else 200)
+    if args.servers_only:
+        return 0 if bench_servers() else 1
+    ok = bench_servers()
+    ok = bench_latency(50 if args.quick else 200) and ok
     ok = bench_cpu(10.0 if args.quick else 30.0) and ok
     return 0 if ok else 1
 

@@ -99,7 +99,7 @@ def robot_up(tmp_path_factory):
         url = re.search(r"station on (http://\S+/)", out.wait_for(r"station on http://")).group(1)
         relay = int(re.search(r"listening for Vicon on [\d.]+:(\d+)",
                               out.wait_for(r"listening for Vicon on")).group(1))
-        yield url, relay, tmp, out
+        yield url, relay, tmp, out, proc
         proc.send_signal(signal.SIGINT)
         assert proc.wait(timeout=TIMEOUT) == 0, out.text()
         assert out.text().strip().endswith("all stopped")
@@ -110,7 +110,7 @@ def robot_up(tmp_path_factory):
 
 
 def test_the_page_follows_a_scripted_operator(robot_up, ros_context):
-    url, relay, tmp, up_output = robot_up
+    url, relay, tmp, up_output, _ = robot_up
     recorder = JointRecorder(ros_context)
     browser = station_browser()
     operator = None
@@ -203,6 +203,69 @@ def test_the_page_follows_a_scripted_operator(robot_up, ros_context):
         browser.quit()
         recorder.close()
     assert (ARTIFACTS / "station.png").stat().st_size > 10_000
+
+
+def _on_screen(browser, element_id: str) -> bool:
+    """Whether the element is inside the window and is what a click at its centre hits."""
+    return browser.execute_script("""
+        const e = document.getElementById(arguments[0]), r = e.getBoundingClientRect();
+        const inside = r.top >= 0 && r.left >= 0 && r.bottom <= innerHeight && r.right <= innerWidth && r.width > 0;
+        return inside && document.elementFromPoint((r.left + r.right) / 2, (r.top + r.bottom) / 2) === e;""",
+                                  element_id)
+
+
+def test_stop_and_the_mode_switch_stay_on_screen_at_1366_by_768(robot_up):
+    url = robot_up[0]
+    browser = station_browser()
+    try:
+        browser.set_window_size(1366, 768)
+        browser.get(url)
+        _wait(browser, "window.station && window.station.events > 0 && window.station.snapshot.gait")
+        for scroll in ("0", "document.body.scrollHeight / 2", "document.body.scrollHeight"):
+            browser.execute_script(f"window.scrollTo(0, {scroll});")
+            for button in ("btn-stop", "btn-mode"):
+                assert _on_screen(browser, button), (button, scroll)
+        where = browser.execute_script("return document.getElementById('btn-stop').getBoundingClientRect().top;")
+        # Panels that grow (twelve decisions, long reasons) do not move the buttons.
+        browser.execute_script("""document.getElementById('decisions').innerHTML =
+            Array(40).fill('<li>step_forward: rejected, a long reason that wraps over the line</li>').join('');""")
+        assert browser.execute_script(
+            "return document.getElementById('btn-stop').getBoundingClientRect().top;") == where
+        ARTIFACTS.mkdir(parents=True, exist_ok=True)
+        assert browser.save_screenshot(str(ARTIFACTS / "station-1366x768.png"))
+    finally:
+        browser.quit()
+
+
+def test_frozen_nodes_turn_their_panels_stale(robot_up):
+    """SIGSTOP freezes a node without ending it (a hang): its panel turns stale, with the
+    age, and comes back once the node runs again."""
+    from up_helpers import up_children
+
+    url, proc = robot_up[0], robot_up[4]
+    children = up_children(proc.pid)
+    browser = station_browser()
+    try:
+        browser.get(url)
+        _wait(browser, "window.station && window.station.events > 0")
+        for node, panel in (("serial_bridge_node", "link-panel"), ("gesture_node", "hands-panel")):
+            _wait(browser, f"document.getElementById('{panel}').dataset.stale === 'false'")
+            os.kill(children[node], signal.SIGSTOP)
+            try:
+                _wait(browser, f"document.getElementById('{panel}').dataset.stale === 'true'")
+                age = _text(browser, f"#{panel} .age")
+                assert age.startswith("stale: ") and age.endswith(" s ago"), age
+                if node == "serial_bridge_node":
+                    assert _text(browser, "#link-state").startswith("stale (")
+                else:
+                    for hand in ("left", "right"):
+                        assert _text(browser, f"#hand-{hand}-status").startswith("stale: ")
+            finally:
+                os.kill(children[node], signal.SIGCONT)
+            _wait(browser, f"document.getElementById('{panel}').dataset.stale === 'false'")
+        assert _text(browser, "#connection") == "live"  # the station itself never stopped
+    finally:
+        browser.quit()
 
 
 def test_without_the_token_the_page_is_view_only(tmp_path):
