@@ -258,7 +258,7 @@
     const now = ageNow(age), stale = now === null || now > limit;
     $(id).classList.toggle("stale", stale);
     $(id).dataset.stale = stale;
-    $(ageId).textContent = stale ? `stale: ${ageText(now)}` : ageText(now);
+    $(ageId).textContent = now === null ? "no data yet" : stale ? `stale: ${ageText(now)}` : ageText(now);
     return stale;
   }
   function drawAges() {
