@@ -417,14 +417,24 @@ def test_a_connection_that_sends_no_request_is_closed(ros_context, monkeypatch):
 
 
 # -- Stop and the gait type -------------------------------------------------------------------
-def test_stop_cancels_the_step_and_holds_the_present_pose(ros_context):
+@pytest.mark.parametrize("profile", ["morphogear", "ticks"])
+def test_stop_cancels_the_step_and_the_servos_hold_the_present_pose(ros_context, tmp_path, profile):
+    """The Stop button, through the real gait node, bridge and a simulated STM32 of each
+    profile: the step ends where it is, and the servos stay at that pose (not the stance)."""
     import threading
 
     from sensor_msgs.msg import JointState
 
     from firmware_bridge.joints import JOINT_NAMES
+    from firmware_bridge.link import BridgeConfig
+    from firmware_bridge.stm32_sim import PtySimulator, SimConfig, Stm32Sim
 
+    link = str(tmp_path / "ttyMORPHO")
+    runner = PtySimulator(Stm32Sim(profile, SimConfig(speed_scale=50)), link=link).start()
     gait = GaitNode(context=ros_context, parameter_overrides=[Parameter("idle_publish_rate", value=20.0)])
+    bridge = SerialBridgeNode(context=ros_context, parameter_overrides=[
+        Parameter("port", value=link), Parameter("profile", value=profile),
+        Parameter("morphogear.startup_delay", value=0.05)])
     station = _station(ros_context)
     probe = rclpy.create_node("station_stop_probe", context=ros_context)
     received: list[dict] = []
@@ -436,10 +446,19 @@ def test_stop_cancels_the_step_and_holds_the_present_pose(ros_context):
 
     probe.create_subscription(JointState, topics.JOINT_COMMANDS, on_joints, 50)
     command_pub = probe.create_publisher(GestureCommand, topics.GESTURE_COMMANDS, 10)
+    config = BridgeConfig.from_params({"profile": profile})
+
+    def on_the_wire(goal):
+        if profile == "morphogear":
+            return config.morphogear.mx_values(goal, config.limits) + config.morphogear.ax_values(goal, config.limits)
+        by_id = config.ticks.goal_ticks(goal)
+        return [by_id[i] for i in range(1, 17)]
+
     url = station.server.url
     try:
-        with spinning(ros_context, gait, station, probe):
+        with spinning(ros_context, gait, bridge, station, probe):
             assert wait_for(lambda: station._stop.service_is_ready(), 30)
+            assert wait_for(lambda: (_get(url + "api/state")["link"] or {}).get("state") == "connected", 30)
             assert wait_for(lambda: len(received) > 0, 30)
             stance = received[-1]
             command_pub.publish(GestureCommand(hand=GestureCommand.RIGHT, command="step_forward"))
@@ -456,14 +475,22 @@ def test_stop_cancels_the_step_and_holds_the_present_pose(ros_context):
             # limbs stay where the step had brought them.
             assert all(h == held[0] for h in held)
             assert max(abs(held[0][n] - stance[n]) for n in JOINT_NAMES) > 1e-3
-            state = _get(url + "api/state")
-            assert state["gait"]["mode"] == "locomotion"
+            # The simulated servos reach that pose and stay there.
+            assert wait_for(lambda: runner.sim.present() == on_the_wire(held[0]), 30), runner.sim.present()
+            assert on_the_wire(held[0]) != on_the_wire(stance)
+            with lock:
+                count = len(received)
+            assert wait_for(lambda: len(received) >= count + 5, 30)
+            assert runner.sim.present() == on_the_wire(held[0])
+            assert _get(url + "api/state")["gait"]["mode"] == "locomotion"
             # Idle, Stop holds the resting pose and says so.
             status, answer = _post(url + "api/stop", {})
             assert status == 200 and "nothing running" in answer["message"]
     finally:
         probe.destroy_node()
-        station.close()
+        for node in (station, bridge):
+            node.close()
+        runner.stop()
 
 
 def test_the_gait_type_switch_sets_gait_nodes_parameter(ros_context):
