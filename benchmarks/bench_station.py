@@ -185,9 +185,15 @@ server = module.StationServer(state, lambda: {}, {}, AccessPolicy(None), "127.0.
 server.start()
 rss = int(next(l for l in open("/proc/self/status") if l.startswith("VmRSS")).split()[1]) / 1024
 print(f"listening {server.port} {time.monotonic() - t0:.3f} {rss:.1f}", flush=True)
-while True:
-    state.on_hand("left", True, True, False, False, (0.0, 0.0, 0.0), "", time.monotonic())
-    time.sleep(0.05)
+names = [f"{l}_{k}" for l in ("front", "right", "back", "left") for k in ("shoulder", "upper_arm", "forearm", "gripper")]
+while True:  # a walking robot's traffic: joint states at 50 Hz, two hands at 20 Hz each
+    for i in range(5):
+        now = time.monotonic()
+        state.on_joints("joint_states", names, [0.01 * i] * 16, [], now, now)
+        if i % 2 == 0:
+            state.on_hand("left", True, True, False, False, (0.01 * i, 0.0, 0.0), "", now)
+            state.on_hand("right", True, True, False, False, (0.0, 0.01 * i, 0.0), "", now)
+        time.sleep(0.02)
 """
 
 
@@ -212,6 +218,17 @@ def _measure_server(label: str, path: Path) -> dict:
     try:
         line = proc.stdout.readline().split()
         port, figures["start_s"], figures["rss_mb"] = int(line[1]), float(line[2]), float(line[3])
+        c0, t0 = cpu_seconds(proc.pid), time.monotonic()
+        time.sleep(10.0)
+        figures["cpu_no_viewer_pct"] = 100 * (cpu_seconds(proc.pid) - c0) / (time.monotonic() - t0)
+        with socket.create_connection(("127.0.0.1", port), timeout=30) as viewer:
+            viewer.sendall(f"GET /api/events HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\n\r\n".encode())
+            c0, t0 = cpu_seconds(proc.pid), time.monotonic()
+            received = 0
+            while time.monotonic() - t0 < 10.0:
+                received += len(viewer.recv(65536))
+            figures["cpu_one_viewer_pct"] = 100 * (cpu_seconds(proc.pid) - c0) / (time.monotonic() - t0)
+            figures["viewer_kb_per_s"] = received / 1024 / (time.monotonic() - t0)
         latencies = [_get_state(port) * 1e3 for _ in range(200)]
         figures["state_p50_ms"] = statistics.median(latencies)
         figures["state_p99_ms"] = percentile(latencies, 99)
@@ -259,7 +276,7 @@ def bench_servers() -> bool:
                 _measure_server("aiohttp (now)", repo / "morphoarms_ros/station/server.py")]
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
-    keys = ["start_s", "rss_mb", "state_p50_ms", "state_p99_ms", "half_open_held",
+    keys = ["start_s", "rss_mb", "cpu_no_viewer_pct", "cpu_one_viewer_pct", "viewer_kb_per_s", "state_p50_ms", "state_p99_ms", "half_open_held",
             "state_with_500_half_open_s", "page_after_200_viewers", "threads_with_200_viewers"]
     print("web server alone, old beside new:")
     print("  " + "".ljust(28) + "".join(r["server"].ljust(34) for r in rows))

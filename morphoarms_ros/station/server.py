@@ -241,6 +241,8 @@ class StationServer:
             if self._closing.is_set():
                 return
             seen = version
+            if not self._streams:
+                continue  # nobody watches: the loop need not wake
             try:
                 self._loop.call_soon_threadsafe(self._changed.set)
             except RuntimeError:
