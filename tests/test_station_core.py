@@ -360,6 +360,22 @@ def test_the_served_urdf_parses():
     assert source
 
 
+def test_the_page_gets_the_descriptions_solid_shapes():
+    text, source = robot_urdf()
+    tree = parse_urdf(text)
+    import xml.etree.ElementTree as ET
+
+    visuals = ET.fromstring(text).findall("link/visual")
+    assert len(tree["shapes"]) == len(visuals) > 0, source
+    links = {tree["root"]} | {j["child"] for j in tree["joints"]}
+    sizes = {"box": 3, "cylinder": 2, "sphere": 1}
+    for shape in tree["shapes"]:
+        assert shape["link"] in links and len(shape["size"]) == sizes[shape["type"]]
+        assert all(v > 0 for v in shape["size"])
+    with pytest.raises(ModelError, match="box size"):
+        parse_urdf("<robot><link name='a'><visual><geometry><box size='1 2'/></geometry></visual></link></robot>")
+
+
 @pytest.mark.parametrize("text, message", [
     ("<robot", "not valid XML"),
     ("<model/>", "not <robot>"),

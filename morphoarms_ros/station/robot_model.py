@@ -34,7 +34,8 @@ def _floats(text: str | None, count: int, what: str) -> list[float]:
 
 def parse_urdf(text: str) -> dict:
     """The tree as JSON-able data: ``root``, ``joints`` (in an order where parents come
-    first) and ``tips`` (a segment to draw for each leaf link, from its visual)."""
+    first), ``tips`` (a segment to draw for each leaf link, from its visual) and ``shapes``
+    (each link's visual boxes, cylinders and spheres, in the link's frame)."""
     try:
         robot = ET.fromstring(text)
     except ET.ParseError as exc:
@@ -88,7 +89,29 @@ def parse_urdf(text: str) -> dict:
             centre = _floats(visual.get("xyz"), 3, f"{name} visual origin")
             if any(centre):
                 tips.append({"link": name, "to": [2 * v for v in centre]})
-    return {"root": roots[0], "joints": ordered, "tips": tips}
+    return {"root": roots[0], "joints": ordered, "tips": tips, "shapes": _shapes(links)}
+
+
+def _shapes(links: dict) -> list[dict]:
+    """The visual primitives the page draws solid (meshes are left to the stick figure)."""
+    shapes = []
+    for name, link in links.items():
+        for visual in link.findall("visual"):
+            origin = visual.find("origin")
+            xyz = _floats(origin.get("xyz") if origin is not None else None, 3, f"{name} visual xyz")
+            rpy = _floats(origin.get("rpy") if origin is not None else None, 3, f"{name} visual rpy")
+            geometry = visual.find("geometry")
+            for kind, attributes in (("box", ("size",)), ("cylinder", ("radius", "length")),
+                                     ("sphere", ("radius",))):
+                element = geometry.find(kind) if geometry is not None else None
+                if element is None:
+                    continue
+                if kind == "box":
+                    size = _floats(element.get("size"), 3, f"{name} box size")
+                else:
+                    size = [_floats(element.get(a), 1, f"{name} {kind} {a}")[0] for a in attributes]
+                shapes.append({"link": name, "type": kind, "size": size, "xyz": xyz, "rpy": rpy})
+    return shapes
 
 
 def kinematic_urdf(geometry: LimbGeometry = LimbGeometry()) -> str:

@@ -24,7 +24,9 @@
 
   // ---------------------------------------------------------------- 3D view
   const canvas = $("robot3d"), ctx = canvas.getContext("2d");
-  const camera = {azimuth: -2.3, elevation: 0.45, distance: 1.9, focal: 620};
+  const DEFAULT_VIEW = {azimuth: -2.3, elevation: 0.45, distance: 1.9};
+  const camera = Object.assign({focal: 620}, DEFAULT_VIEW);
+  const trail = [];  // the body's path on the ground (world frame)
   let drag = null;
   canvas.addEventListener("mousedown", (e) => { drag = [e.clientX, e.clientY]; });
   window.addEventListener("mouseup", () => { drag = null; });
@@ -35,6 +37,8 @@
     drag = [e.clientX, e.clientY];
     draw3d();
   });
+  document.getElementById("view-seat").addEventListener("click", () => viewFromOperatorSeat());
+  document.getElementById("view-reset").addEventListener("click", () => { Object.assign(camera, DEFAULT_VIEW); draw3d(); });
   canvas.addEventListener("wheel", (e) => {
     e.preventDefault();
     camera.distance = Math.max(0.6, Math.min(8, camera.distance * (e.deltaY > 0 ? 1.1 : 0.9)));
@@ -91,6 +95,62 @@
     ctx.beginPath(); ctx.moveTo(a[0], a[1]); ctx.lineTo(b[0], b[1]); ctx.stroke();
   }
   function limbOf(name) { return (name.match(/^(front|right|back|left)_/) || [])[1]; }
+  const addv = (a, b) => a.map((v, i) => v + b[i]);
+  const subv = (a, b) => a.map((v, i) => v - b[i]);
+  const cross = (a, b) => [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]];
+
+  // Solid shapes: each a list of faces (world points) with a colour; drawn far to near.
+  function shapeFaces(shape, frame, colour) {
+    const rot = matMul(frame.rot, rpyMatrix(shape.rpy));
+    const at = addv(frame.pos, apply(frame.rot, shape.xyz));
+    const world = (p) => addv(at, apply(rot, p));
+    if (shape.type === "sphere") return [{sphere: world([0, 0, 0]), radius: shape.size[0], colour}];
+    let rings;
+    if (shape.type === "box") {
+      const [x, y, z] = shape.size.map((v) => v / 2);
+      rings = [[[-x, -y, -z], [x, -y, -z], [x, y, -z], [-x, y, -z]], [[-x, -y, z], [x, -y, z], [x, y, z], [-x, y, z]]];
+    } else {  // cylinder along its local z
+      const [r, l] = shape.size, n = 12;
+      rings = [-l / 2, l / 2].map((z) => Array.from({length: n}, (_, i) =>
+        [r * Math.cos(2 * Math.PI * i / n), r * Math.sin(2 * Math.PI * i / n), z]));
+    }
+    const [bottom, top] = rings.map((ring) => ring.map(world));
+    const faces = [{points: bottom, colour}, {points: top, colour}];
+    bottom.forEach((p, i) => { const j = (i + 1) % bottom.length;
+      faces.push({points: [p, bottom[j], top[j], top[i]], colour}); });
+    return faces;
+  }
+  function drawFaces(faces, target) {
+    const light = [0.4, 0.3, 0.87];
+    faces.map((f) => {
+      if (f.sphere) { const p = project(f.sphere, target); return {f, depth: p[2], p}; }
+      const pts = f.points.map((q) => project(q, target));
+      return {f, pts, depth: pts.reduce((d, q) => d + q[2], 0) / pts.length};
+    }).sort((a, b) => b.depth - a.depth).forEach(({f, pts, p}) => {
+      ctx.fillStyle = f.colour; ctx.strokeStyle = "rgba(20,25,35,0.25)"; ctx.lineWidth = 0.5;
+      if (f.sphere) {
+        ctx.beginPath(); ctx.arc(p[0], p[1], Math.max(2, f.radius * camera.focal / p[2]), 0, 2 * Math.PI);
+        ctx.fill(); ctx.stroke(); return;
+      }
+      const n = cross(subv(f.points[1], f.points[0]), subv(f.points[2], f.points[0]));
+      const len = Math.hypot(...n) || 1, shade = 0.55 + 0.45 * Math.abs((n[0] * light[0] + n[1] * light[1] + n[2] * light[2]) / len);
+      ctx.globalAlpha = f.alpha || 1;
+      ctx.fillStyle = shadeColour(f.colour, shade);
+      ctx.beginPath(); pts.forEach((q, i) => (i ? ctx.lineTo(q[0], q[1]) : ctx.moveTo(q[0], q[1])));
+      ctx.closePath(); ctx.fill(); ctx.stroke();
+      ctx.globalAlpha = 1;
+    });
+  }
+  function shadeColour(hex, k) {
+    const v = parseInt(hex.slice(1), 16), r = (v >> 16) & 255, g = (v >> 8) & 255, b = v & 255;
+    return `rgb(${Math.round(r * k)},${Math.round(g * k)},${Math.round(b * k)})`;
+  }
+  function viewFromOperatorSeat() {
+    // The operator sits opposite the robot's front (mirror: true), looking at it.
+    const snap = station.snapshot, yaw = snap && snap.body ? snap.body.yaw : 0;
+    Object.assign(camera, {azimuth: yaw + Math.PI, elevation: 0.3, distance: 1.6});
+    draw3d();
+  }
 
   function draw3d() {
     const model = station.model, snap = station.snapshot;
@@ -107,25 +167,37 @@
     const base = [body.position[0], body.position[1], body.position[2], body.yaw];
     const frames = forward(model.robot, angles, base);
     const target = [base[0], base[1], Math.max(0, base[2] - 0.1)];
-    // Ground grid around the robot (10 cm).
+    // A grid fixed in the world (10 cm, every metre darker), so walking shows against it,
+    // and the world's axes at its origin (x red, y green, z blue).
     const gx = Math.round(base[0] * 10) / 10, gy = Math.round(base[1] * 10) / 10;
-    for (let i = -10; i <= 10; i++) {
-      const c = i === 0 ? "#c5ccd6" : "#dde2e8";
-      line(project([gx + i / 10, gy - 1, 0], target), project([gx + i / 10, gy + 1, 0], target), c, 1);
-      line(project([gx - 1, gy + i / 10, 0], target), project([gx + 1, gy + i / 10, 0], target), c, 1);
+    for (let i = -12; i <= 12; i++) {
+      const x = gx + i / 10, y = gy + i / 10;
+      line(project([x, gy - 1.2, 0], target), project([x, gy + 1.2, 0], target), Math.abs(Math.round(x * 10) % 10) === 0 ? "#b9c1cc" : "#dde2e8", 1);
+      line(project([gx - 1.2, y, 0], target), project([gx + 1.2, y, 0], target), Math.abs(Math.round(y * 10) % 10) === 0 ? "#b9c1cc" : "#dde2e8", 1);
     }
+    [[[0.25, 0, 0], "#d33"], [[0, 0.25, 0], "#3a3"], [[0, 0, 0.25], "#33d"]].forEach(([axis, c]) =>
+      line(project([0, 0, 0], target), project(axis, target), c, 2));
+    // The body's trail on the ground.
+    const last = trail[trail.length - 1];
+    if (!last || Math.hypot(base[0] - last[0], base[1] - last[1]) > 0.005) { trail.push([base[0], base[1]]); if (trail.length > 2000) trail.shift(); }
+    ctx.strokeStyle = "rgba(58,120,216,0.6)"; ctx.lineWidth = 2; ctx.beginPath();
+    trail.forEach((q, i) => { const p = project([q[0], q[1], 0], target); i ? ctx.lineTo(p[0], p[1]) : ctx.moveTo(p[0], p[1]); });
+    ctx.stroke();
+    const faces = [];
     const scene = model.scene;
-    if (scene && snap && snap.ball) {  // the task scene is known when the twin runs
-      const [bx, by] = scene.box.xy, h = scene.box.inner / 2;
-      const corners = [[-h, -h], [h, -h], [h, h], [-h, h]];
-      for (const z of [0, scene.box.height]) {
-        corners.forEach((c, i) => { const d = corners[(i + 1) % 4];
-          line(project([bx + c[0], by + c[1], z], target), project([bx + d[0], by + d[1], z], target), "#8a6a3a", 2); });
-      }
-      const p = project(snap.ball.position, target);
-      ctx.fillStyle = "#c8dc2a"; ctx.beginPath();
-      ctx.arc(p[0], p[1], Math.max(3, scene.ball.radius * camera.focal / p[2]), 0, 2 * Math.PI); ctx.fill();
+    if (scene && snap && snap.ball) {  // the task scene is known when the twin runs: the box as a box
+      const [bx, by] = scene.box.xy, h = scene.box.inner / 2, top = scene.box.height;
+      const c = [[-h, -h], [h, -h], [h, h], [-h, h]].map(([x, y]) => [bx + x, by + y]);
+      faces.push({points: c.map(([x, y]) => [x, y, 0]), colour: "#8a6a3a", alpha: 0.9});
+      c.forEach((p, i) => { const q = c[(i + 1) % 4];
+        faces.push({points: [[p[0], p[1], 0], [q[0], q[1], 0], [q[0], q[1], top], [p[0], p[1], top]], colour: "#b08850", alpha: 0.55}); });
+      faces.push({sphere: snap.ball.position, radius: scene.ball.radius, colour: "#c8dc2a"});
     }
+    for (const shape of model.robot.shapes || []) {
+      const frame = frames[shape.link];
+      if (frame) faces.push(...shapeFaces(shape, frame, LIMB_COLOURS[limbOf(shape.link)] || "#5a6478"));
+    }
+    drawFaces(faces, target);
     // Segments: each joint from its parent link's origin to its own, painted far to near.
     const segments = [];
     for (const joint of model.robot.joints) {
@@ -137,20 +209,28 @@
     }
     const shoulders = model.robot.joints.filter((j) => j.parent === model.robot.root && limbOf(j.name))
       .map((j) => project(frames[j.child].pos, target));
-    if (shoulders.length > 2) {  // the body disk through the shoulder joints
+    if (shoulders.length > 2 && !(model.robot.shapes || []).length) {  // the body disk through the shoulder joints
       ctx.fillStyle = "rgba(60,70,90,0.25)"; ctx.beginPath();
       shoulders.forEach((p, i) => (i ? ctx.lineTo(p[0], p[1]) : ctx.moveTo(p[0], p[1])));
       ctx.closePath(); ctx.fill();
     }
+    const solid = (model.robot.shapes || []).length > 0;
     segments.map(([a, b, limb]) => [project(a, target), project(b, target), limb])
       .sort((s, t) => (t[0][2] + t[1][2]) - (s[0][2] + s[1][2]))
       .forEach(([a, b, limb]) => {
-        line(a, b, LIMB_COLOURS[limb] || "#444", 5);
-        ctx.fillStyle = "#1d2330"; ctx.beginPath(); ctx.arc(b[0], b[1], 3, 0, 2 * Math.PI); ctx.fill();
+        line(a, b, solid ? "rgba(29,35,48,0.55)" : LIMB_COLOURS[limb] || "#444", solid ? 1.5 : 5);
+        ctx.fillStyle = "#1d2330"; ctx.beginPath(); ctx.arc(b[0], b[1], solid ? 2 : 3, 0, 2 * Math.PI); ctx.fill();
       });
-    // Forward marker: where the front limb points.
-    const nose = project([base[0] + 0.3 * Math.cos(base[3]), base[1] + 0.3 * Math.sin(base[3]), 0], target);
-    ctx.fillStyle = "#d8572a"; ctx.font = "12px system-ui"; ctx.fillText("front", nose[0], nose[1]);
+    // The front marker, drawn last so that no leg hides it: an arrow from the body centre
+    // along the body's heading, above the body.
+    const lift = base[2] + 0.12, dir = [Math.cos(base[3]), Math.sin(base[3])];
+    const from = project([base[0], base[1], lift], target), to = project([base[0] + 0.3 * dir[0], base[1] + 0.3 * dir[1], lift], target);
+    line(from, to, "#d8572a", 3);
+    const ang = Math.atan2(to[1] - from[1], to[0] - from[0]);
+    ctx.fillStyle = "#d8572a"; ctx.beginPath(); ctx.moveTo(to[0], to[1]);
+    ctx.lineTo(to[0] - 10 * Math.cos(ang - 0.4), to[1] - 10 * Math.sin(ang - 0.4));
+    ctx.lineTo(to[0] - 10 * Math.cos(ang + 0.4), to[1] - 10 * Math.sin(ang + 0.4)); ctx.fill();
+    ctx.font = "bold 12px system-ui"; ctx.fillText("front", to[0] + 6, to[1] - 4);
     station.rendered = {joints: Object.assign({}, angles), stamp: snap ? snap.joints.stamp : 0, base,
                         frames: Object.fromEntries(Object.entries(frames).map(([k, v]) => [k, v.pos]))};
   }
