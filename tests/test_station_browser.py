@@ -103,6 +103,8 @@ def robot_up(tmp_path_factory):
         proc.send_signal(signal.SIGINT)
         assert proc.wait(timeout=TIMEOUT) == 0, out.text()
         assert out.text().strip().endswith("all stopped")
+        # Pages that came and went (and 500 probes elsewhere) leave no traceback in the log.
+        assert "Traceback" not in out.text() and "BrokenPipe" not in out.text()
     finally:
         if proc.poll() is None:
             proc.kill()

@@ -533,3 +533,25 @@ def test_without_the_parameter_there_is_no_gait_type_switch(ros_context):
             assert _get(station.server.url + "api/state")["gait_types"] == {}
     finally:
         station.close()
+
+
+def test_a_wildcard_station_prints_addresses_the_laptop_can_use_and_checks_the_host(ros_context):
+    from morphoarms_ros.station.access import interface_addresses
+
+    station = _station(ros_context, interface="0.0.0.0", allow_remote=True)
+    port = station.server.port
+    try:
+        with spinning(ros_context, station):
+            others = [a for a in interface_addresses() if a != "127.0.0.1"]
+            urls = station.server.urls
+            assert urls[-1] == f"http://127.0.0.1:{port}/"
+            if others:  # a machine with a network interface: that address comes first
+                assert urls[0] == f"http://{others[0]}:{port}/"
+            # In remote mode too, the Host must name this station.
+            for host, status in ((f"127.0.0.1:{port}", 200), (f"rebound.example:{port}", 403),
+                                 *((f"{a}:{port}", 200) for a in others)):
+                answer, _ = _raw(port, _request(port, "GET", "/api/model", headers={"Connection": "close"})
+                                 .replace(f"Host: 127.0.0.1:{port}".encode(), f"Host: {host}".encode()))
+                assert _status(answer) == status, (host, answer[:200])
+    finally:
+        station.close()
