@@ -64,7 +64,7 @@ class OperatorStation(Node):
         self._set_mode = self.create_client(SetMode, topics.SET_MODE)
         self._torque = self.create_client(SetBool, topics.BRIDGE_TORQUE)
         self._stop = self.create_client(Trigger, topics.STOP)
-        gait_node = "/" + topics.STOP.split("/")[1] + "_node"  # /gait_node
+        gait_node = "/gait_node"
         self._gait_describe = self.create_client(DescribeParameters, f"{gait_node}/describe_parameters")
         self._gait_get = self.create_client(GetParameters, f"{gait_node}/get_parameters")
         self._gait_set = self.create_client(SetParameters, f"{gait_node}/set_parameters")

@@ -248,7 +248,8 @@
     $("joint-table").innerHTML = "<tr><td></td><td>shoulder</td><td>upper arm</td><td>forearm</td><td>gripper</td></tr>" + rows.join("");
     $("joints-source").textContent = snap.joints.source
       ? `joints from /${snap.joints.source}` + (snap.body ? `, body from ${snap.body.source === "twin" ? "/twin/body_pose" : "/body_pose"}` : "")
-      : "no joint states yet";
+        + (snap.joints.source === "joint_commands" && snap.link ? " (the goals: no /joint_states from the bridge for over 1 s)" : "")
+      : "waiting for the robot";
   }
 
   // ---------------------------------------------------------------- joysticks
