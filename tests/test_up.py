@@ -274,3 +274,93 @@ def test_up_with_physics_shows_the_twin_on_the_station(tmp_path):
             proc.wait()
     stops = re.findall(r"stopping (\w+)", out.text())
     assert stops[-2:] == ["serial_bridge_node", "twin_node"], out.text()
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+@pytest.mark.parametrize("profile", ["morphogear", "ticks"])
+def test_the_twin_holds_the_pose_the_stations_stop_left(tmp_path, ros_context, profile):
+    """Stop on the station during the mode switch, on each profile, with the physics twin
+    behind the simulated STM32: the goals hold, and the twin's joints reach them and stay."""
+    import json
+    import math
+    import threading
+    import urllib.request
+
+    import rclpy
+    from sensor_msgs.msg import JointState
+
+    from morphoarms_ros import topics
+
+    from helpers import spinning
+
+    if not physics_available():
+        pytest.fail("the physics twin is not installed (make setup installs mujoco)")
+    latest: dict[str, list] = {"goals": [], "twin": []}
+    counts = {"goals": 0, "twin": 0}
+    lock = threading.Lock()
+    probe = rclpy.create_node("stop_twin_probe", context=ros_context)
+    for key, topic in (("goals", topics.JOINT_COMMANDS), ("twin", topics.TWIN_JOINT_TORQUES)):
+        probe.create_subscription(JointState, topic, lambda msg, key=key: _keep(latest, counts, lock, key, msg), 50)
+    proc = start_up("--sim", "--physics", "--station", "--profile", profile,
+                    env={"MORPHOARMS_CONFIG_DIR": str(free_ports_config(tmp_path))}, cwd=tmp_path)
+    out = Output(proc)
+
+    def post(url, body):
+        request = urllib.request.Request(url, data=json.dumps(body).encode(), method="POST",
+                                         headers={"Content-Type": "application/json"})
+        with urllib.request.urlopen(request, timeout=30) as response:
+            return json.load(response)
+
+    try:
+        with spinning(ros_context, probe):
+            assert out.wait_for(r"\[up *\] running: "), out.text()
+            url = re.search(r"station on (http://\S+/)", out.wait_for(r"station on http://")).group(1)
+
+            def gait():
+                with urllib.request.urlopen(url + "api/state", timeout=30) as response:
+                    return json.load(response)["gait"] or {}
+
+            assert wait_for(lambda: gait().get("mode") == "locomotion" and latest["twin"] and latest["goals"],
+                            120), out.text()
+            with lock:
+                start = dict(latest["goals"][-1])
+            assert post(url + "api/mode", {"mode": "manipulation"})["ok"]
+            assert wait_for(lambda: gait().get("progress", 0) > 0.3, 120)
+            answer = post(url + "api/stop", {})
+            assert answer["ok"] and "stopped switch_mode" in answer["message"], answer
+            assert wait_for(lambda: not gait().get("busy"), 60)
+            count = counts["goals"]
+            assert wait_for(lambda: counts["goals"] >= count + 2, 60)
+            with lock:
+                held = latest["goals"][-1]
+            moved = max(abs(held[n] - start[n]) for n in held)
+            assert moved > math.radians(5), "the switch had not moved the limbs before Stop"
+
+            def twin_at_held():
+                with lock:
+                    twin = latest["twin"][-1]
+                return all(abs(twin[n] - held[n]) < math.radians(3) for n in held
+                           if n in twin and not n.endswith("gripper"))
+
+            assert wait_for(twin_at_held, 120), (held, latest["twin"][-1])
+            count = counts["twin"]
+            assert wait_for(lambda: counts["twin"] >= count + 20, 60)
+            assert twin_at_held()  # and it stays there
+            with lock:
+                assert latest["goals"][-1] == held
+            assert gait()["mode"] == "locomotion"  # a stopped switch has not switched
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=120) == 0, out.text()
+    finally:
+        probe.destroy_node()
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+
+
+def _keep(latest: dict, counts: dict, lock, key: str, msg) -> None:
+    with lock:
+        latest[key].append(dict(zip(msg.name, msg.position)))
+        del latest[key][:-200]
+        counts[key] += 1

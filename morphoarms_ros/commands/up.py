@@ -152,14 +152,14 @@ def run(args: argparse.Namespace) -> int:
                 if port is not None and not 0 <= port <= 65535:
                     raise ValueError(f"{name} must be 0 to 65535, not {port}")
             launches = plan(options)
-            if not args.sim:  # the configured port is checked like an explicit one
-                check_port(args.port or configured_serial_port())
-            check_network_ports(options)
             for launch in launches:
                 for path in launch.params_files:
                     if not path.is_file():
                         raise ValueError(f"{launch.name} cannot start: its params file {path} "
                                          f"does not exist")
+            if not args.sim:  # the configured port is checked like an explicit one
+                check_port(args.port or configured_serial_port())
+            check_network_ports(options)
         except (ValueError, ConfigError) as exc:
             print(f"up: {exc}", file=sys.stderr)
             return 2
