@@ -396,6 +396,7 @@ def test_half_open_connections_do_not_lock_the_page_out(ros_context):
                 sockets.append(sock)
             state = _get(station.server.url + "api/state")
             assert state["version"] >= 0
+            assert station.server.connection_limit == server.MAX_CONNECTIONS  # ulimit -n is high here
             assert wait_for(lambda: station.server.connections_evicted >= 500 - server.MAX_CONNECTIONS, 30)
     finally:
         for sock in sockets:
@@ -555,3 +556,45 @@ def test_a_wildcard_station_prints_addresses_the_laptop_can_use_and_checks_the_h
                 assert _status(answer) == status, (host, answer[:200])
     finally:
         station.close()
+
+
+def test_with_96_file_descriptors_idle_connections_do_not_stop_the_station():
+    """The issue's probe: ``ulimit -n 96`` and 76 idle connections stopped the old server.
+    The server alone in a process with that limit keeps answering."""
+    import resource
+    import socket
+    import subprocess
+    import sys
+
+    child = (
+        "import sys, time\n"
+        "from morphoarms_ros.gestures import load_gesture_config\n"
+        "from morphoarms_ros.station.access import AccessPolicy\n"
+        "from morphoarms_ros.station.server import StationServer\n"
+        "from morphoarms_ros.station.state import StationState\n"
+        "server = StationServer(StationState(load_gesture_config('gestures.yaml')), lambda: {}, {},\n"
+        "                       AccessPolicy(None), '127.0.0.1', 0)\n"
+        "server.start()\n"
+        "print(server.port, server.connection_limit, flush=True)\n"
+        "sys.stdin.read()\n"
+        "print(server.connections_evicted, flush=True)\n")
+    proc = subprocess.Popen([sys.executable, "-c", child], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                            text=True, preexec_fn=lambda: resource.setrlimit(resource.RLIMIT_NOFILE, (96, 96)))
+    sockets = []
+    try:
+        port, limit = (int(v) for v in proc.stdout.readline().split())
+        assert limit == 16  # (96 - 64) / 2: idle connections are closed before accept fails
+        for _ in range(76):
+            sock = socket.create_connection(("127.0.0.1", port), timeout=30)
+            sock.sendall(b"GET / HTTP/1.1\r\nHost: 127.0.0.1\r\nX-Slow: ")
+            sockets.append(sock)
+        for _ in range(3):
+            answer, closed = _raw(port, _request(port, "GET", "/api/state", headers={"Connection": "close"}))
+            assert _status(answer) == 200 and closed
+        proc.stdin.close()
+        assert int(proc.stdout.readline()) >= 76 - limit
+    finally:
+        for sock in sockets:
+            sock.close()
+        proc.kill()
+        proc.wait()

@@ -50,7 +50,9 @@ MIN_EVENT_INTERVAL = 1.0 / 30.0
 MAX_EVENT_INTERVAL = 0.5
 #: Open event streams at once; a new one pushes out the oldest of the busiest address.
 MAX_STREAMS = 32
-#: Open connections at once; a new one closes the oldest idle one.
+#: Open connections at once; a new one closes the oldest idle one. Never more than half
+#: the process's file descriptors left over (rclpy and DDS hold some), so a low
+#: ``ulimit -n`` makes the station close idle connections instead of failing to accept.
 MAX_CONNECTIONS = 256
 #: A connection that sends no complete request for this long is closed (also between
 #: keep-alive requests).
@@ -126,6 +128,7 @@ class StationServer:
         self.interface = interface
         self.port = self._sock.getsockname()[1]
         self._hosts = allowed_hosts(interface, self.port)
+        self.connection_limit = connection_limit()
         self._streams: list[_Stream] = []
         self.streams_evicted = 0
         self.connections_evicted = 0
@@ -436,6 +439,16 @@ class StationServer:
         return self._respond(200 if ok else 409, {"ok": ok, "message": message})
 
 
+def connection_limit() -> int:
+    """MAX_CONNECTIONS, or fewer when the file-descriptor limit is low."""
+    import resource
+
+    soft = resource.getrlimit(resource.RLIMIT_NOFILE)[0]
+    if soft == resource.RLIM_INFINITY:
+        return MAX_CONNECTIONS
+    return max(8, min(MAX_CONNECTIONS, (soft - 64) // 2))
+
+
 async def _read_body(content) -> bytes | None:
     """The whole body (chunked or not), or None once it exceeds MAX_BODY."""
     chunks, size = [], 0
@@ -465,7 +478,7 @@ def _limited_server_class():
         def connection_made(self, handler, transport) -> None:
             super().connection_made(handler, transport)
             self._opened[handler] = time.monotonic()
-            if len(self._opened) > MAX_CONNECTIONS:
+            if len(self._opened) > self._station.connection_limit:
                 idle = [h for h in self._opened if h is not handler and _idle(h)]
                 victim = min(idle, key=self._opened.get) if idle else handler
                 self._station.connections_evicted += 1
