@@ -598,3 +598,24 @@ def test_with_96_file_descriptors_idle_connections_do_not_stop_the_station():
             sock.close()
         proc.kill()
         proc.wait()
+
+
+def test_viewers_from_a_crowded_address_make_way_for_another_address():
+    """Off loopback, a machine that opens many streams pushes out only its own."""
+    from morphoarms_ros.gestures import load_gesture_config
+    from morphoarms_ros.station import server
+    from morphoarms_ros.station.access import AccessPolicy
+    from morphoarms_ros.station.state import StationState
+
+    station = server.StationServer(StationState(load_gesture_config()), lambda: {}, {},
+                                   AccessPolicy(None), "127.0.0.1", 0)
+    try:
+        crowd = [station._admit("192.0.2.66") for _ in range(server.MAX_STREAMS)]
+        operator = station._admit("192.0.2.10")
+        assert crowd[0].evicted and not crowd[1].evicted
+        for _ in range(3 * server.MAX_STREAMS):
+            station._admit("192.0.2.66")
+        assert not operator.evicted and station.streams == server.MAX_STREAMS
+        assert station.streams_evicted == 1 + 3 * server.MAX_STREAMS
+    finally:
+        station.close()
