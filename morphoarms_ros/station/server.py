@@ -36,6 +36,8 @@ from pathlib import Path
 from typing import Callable, Mapping
 from urllib.parse import urlsplit
 
+from aiohttp import web
+
 from morphoarms_ros.station.access import TOKEN_HEADER, AccessPolicy, RefusalLog, allowed_hosts
 from morphoarms_ros.station.state import StationState, json_safe
 
@@ -129,6 +131,8 @@ class StationServer:
         self.port = self._sock.getsockname()[1]
         self._hosts = allowed_hosts(interface, self.port)
         self.connection_limit = connection_limit()
+        #: Connections whose request is being answered (the others are idle).
+        self._busy: set = set()
         self._streams: list[_Stream] = []
         self.streams_evicted = 0
         self.connections_evicted = 0
@@ -200,13 +204,11 @@ class StationServer:
             pass
 
     def _run(self) -> None:
-        from aiohttp import web
-
         loop = self._loop = asyncio.new_event_loop()
         asyncio.set_event_loop(loop)
         runner = None
         try:
-            server = _LimitedServer(self, self._handle, loop=loop, keepalive_timeout=IDLE_TIMEOUT,
+            server = LimitedServer(self, self._handle, loop=loop, keepalive_timeout=IDLE_TIMEOUT,
                                     access_log=None, max_line_size=4096, max_field_size=4096,
                                     max_headers=64, lingering_time=0, handler_cancellation=True)
             runner = web.ServerRunner(server, handle_signals=False, shutdown_timeout=1.0)
@@ -291,8 +293,6 @@ class StationServer:
         return stream
 
     async def _events(self, request):
-        from aiohttp import web
-
         stream = self._admit(request.remote or "")
         response = web.StreamResponse(headers={**HEADERS, "Content-Type": "text/event-stream"})
         response.force_close()
@@ -319,8 +319,6 @@ class StationServer:
 
     # -- requests ------------------------------------------------------------------------
     def _respond(self, status: int, data: dict, close: bool = False):
-        from aiohttp import web
-
         response = web.Response(status=status, content_type="application/json",
                                 text=json.dumps(json_safe(data), allow_nan=False), headers=HEADERS)
         if close:
@@ -345,8 +343,14 @@ class StationServer:
         return False
 
     async def _handle(self, request):
-        from aiohttp import web
+        # A connection being answered is never the one closed to make way for a new one.
+        self._busy.add(request.protocol)
+        try:
+            return await self._answer(request)
+        finally:
+            self._busy.discard(request.protocol)
 
+    async def _answer(self, request):
         if not self.host_allowed(request):
             return self._refuse(request, 403, "host", "unknown Host header", close=True)
         if request.method == "GET" or request.method == "HEAD":
@@ -356,8 +360,6 @@ class StationServer:
         return self._refuse(request, 405, "method", f"{request.method} is not served here", close=True)
 
     async def _get(self, request):
-        from aiohttp import web
-
         path = request.path
         if path in FILES:
             name, content_type = FILES[path]
@@ -463,41 +465,28 @@ async def _read_body(content) -> bytes | None:
     return b"".join(chunks)
 
 
-def _limited_server_class():
-    from aiohttp import web
+class LimitedServer(web.Server):
+    """aiohttp's server with a bound on open connections: when full, the oldest idle
+    connection (no request being answered) is closed to make way."""
 
-    class LimitedServer(web.Server):
-        """aiohttp's server with a bound on open connections: when full, the oldest idle
-        connection (no request being answered) is closed to make way."""
+    def __init__(self, station: StationServer, handler, **kwargs) -> None:
+        super().__init__(handler, **kwargs)
+        self._station = station
+        self._opened: dict = {}
 
-        def __init__(self, station: StationServer, handler, **kwargs) -> None:
-            super().__init__(handler, **kwargs)
-            self._station = station
-            self._opened: dict = {}
+    def connection_made(self, handler, transport) -> None:
+        super().connection_made(handler, transport)
+        self._opened[handler] = time.monotonic()
+        if len(self._opened) > self._station.connection_limit:
+            # The oldest connection not being answered: a half-open one, an idle keep-alive
+            # one, or one that has not sent its request yet (dict order is opening order).
+            busy = self._station._busy
+            victim = next((h for h in self._opened if h is not handler and h not in busy), handler)
+            self._station.connections_evicted += 1
+            victim.force_close()
+            if victim.transport is not None:
+                victim.transport.close()
 
-        def connection_made(self, handler, transport) -> None:
-            super().connection_made(handler, transport)
-            self._opened[handler] = time.monotonic()
-            if len(self._opened) > self._station.connection_limit:
-                idle = [h for h in self._opened if h is not handler and _idle(h)]
-                victim = min(idle, key=self._opened.get) if idle else handler
-                self._station.connections_evicted += 1
-                victim.force_close()
-                if victim.transport is not None:
-                    victim.transport.close()
-
-        def connection_lost(self, handler, exc=None) -> None:
-            self._opened.pop(handler, None)
-            super().connection_lost(handler, exc)
-
-    return LimitedServer
-
-
-def _idle(handler) -> bool:
-    """Whether a connection is waiting for a (complete) request rather than being answered."""
-    waiter = getattr(handler, "_waiter", None)
-    return waiter is not None and not waiter.done()
-
-
-def _LimitedServer(station, handler, **kwargs):  # noqa: N802 - a class made late (aiohttp import)
-    return _limited_server_class()(station, handler, **kwargs)
+    def connection_lost(self, handler, exc=None) -> None:
+        self._opened.pop(handler, None)
+        super().connection_lost(handler, exc)
