@@ -16,7 +16,9 @@ def register(subparsers) -> None:
     parser.add_argument("--port", type=int, default=None, help="TCP port (default 8080; 0 picks one)")
     parser.add_argument("--allow-remote", action="store_true",
                         help="allow a non-loopback --interface (buttons then need the token)")
-    parser.add_argument("--token-file", default=None, help="file holding the token (mode 0600)")
+    parser.add_argument("--token-file", default=None,
+                        help="file holding the token (mode 0600, at least 128 bits, e.g. "
+                             "secrets.token_urlsafe(32))")
     parser.add_argument("--require-token", action="store_true", help="ask for the token on loopback too")
     parser.set_defaults(func=run)
 
