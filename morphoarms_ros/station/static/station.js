@@ -362,7 +362,12 @@
     const jointsLimit = snap.joints.source === "joint_states" ? limits.link : limits.gait;
     const jointsStale = markPanel("view", "joints-age", snap.joints.age, jointsLimit);
     const state = $("link-state");
-    if (snap.link && linkStale) { state.textContent = `stale (${ageText(ageNow(snap.link.age))})`; state.className = "stale"; }
+    if (snap.link && linkStale) {
+      state.textContent = `stale (${ageText(ageNow(snap.link.age))})`; state.className = "stale";
+      $("torque-state").textContent = `${snap.link.torque.state}?`; $("torque-state").className = "stale";  // not heard lately
+    } else {
+      $("torque-state").className = "";
+    }
     const busy = $("busy");
     if (snap.gait && gaitStale) { busy.textContent = `stale: ${ageText(ageNow(snap.gait.age))}`; busy.className = "badge stale"; }
     station.stale = {gait: gaitStale, link: linkStale, joints: jointsStale};
