@@ -619,3 +619,25 @@ def test_viewers_from_a_crowded_address_make_way_for_another_address():
         assert station.streams_evicted == 1 + 3 * server.MAX_STREAMS
     finally:
         station.close()
+
+
+def test_an_action_that_fails_is_a_500_with_its_reason_not_a_dead_page():
+    from morphoarms_ros.gestures import load_gesture_config
+    from morphoarms_ros.station import server
+    from morphoarms_ros.station.access import AccessPolicy
+    from morphoarms_ros.station.state import StationState
+
+    def broken(body):
+        return {}["missing"]
+
+    lines = []
+    station = server.StationServer(StationState(load_gesture_config()), lambda: {}, {"broken": broken},
+                                   AccessPolicy(None), "127.0.0.1", 0, log=lines.append)
+    station.start()
+    try:
+        status, answer = _post(station.url + "api/broken", {})
+        assert status == 500 and answer["message"] == "broken failed: KeyError: 'missing'"
+        assert _get(station.url + "api/state")["version"] >= 0  # still serving
+        assert station.refusals == {"action-failed": 1} and len(lines) == 1
+    finally:
+        station.close()

@@ -435,6 +435,9 @@ class StationServer:
             ok, message = await asyncio.get_running_loop().run_in_executor(self._pool, action, body)
         except BadRequest as exc:
             return self._refuse(request, 400, "bad-json", str(exc))
+        except Exception as exc:  # noqa: BLE001 - a bug behind a button must not kill the page
+            return self._refuse(request, 500, "action-failed", f"{name} failed: {type(exc).__name__}: "
+                                                                f"{str(exc)[:120]}")
         finally:
             self._actions_running -= 1
         self._log(f"{name}: {'done' if ok else 'failed'}: {message}")
