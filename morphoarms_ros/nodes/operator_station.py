@@ -69,6 +69,7 @@ class OperatorStation(Node):
         self._gait_get = self.create_client(GetParameters, f"{gait_node}/get_parameters")
         self._gait_set = self.create_client(SetParameters, f"{gait_node}/set_parameters")
         self._gait_query = None
+        self._gait_query_sent = 0.0
         self.server = StationServer(
             self.state, lambda: self._model,
             {"calibrate": self._on_calibrate, "mode": self._on_mode, "torque": self._on_torque,
@@ -175,8 +176,12 @@ class OperatorStation(Node):
     def _poll_gait_type(self) -> None:
         """The gait-type choices from gait_node's parameter descriptor, and its value."""
         name = self._params["gait_type_parameter"]
+        if self._gait_query is not None and time.monotonic() - self._gait_query_sent > 10.0:
+            self._gait_query.cancel()  # gait_node went away mid-question: ask again later
+            self._gait_query = None
         if not name or self._gait_query is not None:
             return
+        self._gait_query_sent = time.monotonic()
         if not self.state.gait_types.get("choices"):
             if not self._gait_describe.service_is_ready():
                 return
