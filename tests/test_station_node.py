@@ -641,3 +641,41 @@ def test_an_action_that_fails_is_a_500_with_its_reason_not_a_dead_page():
         assert station.refusals == {"action-failed": 1} and len(lines) == 1
     finally:
         station.close()
+
+
+def test_stop_gets_through_while_every_other_press_waits():
+    """Four presses wait for a service that does not answer; a fifth is refused as busy,
+    and Stop still runs at once."""
+    import threading
+
+    from morphoarms_ros.gestures import load_gesture_config
+    from morphoarms_ros.station import server
+    from morphoarms_ros.station.access import AccessPolicy
+    from morphoarms_ros.station.state import StationState
+
+    release = threading.Event()
+    waiting = threading.Semaphore(0)
+
+    def slow(body):
+        waiting.release()
+        release.wait(60)
+        return True, "late"
+
+    station = server.StationServer(StationState(load_gesture_config()), lambda: {},
+                                   {"mode": slow, "stop": lambda body: (True, "stopped")},
+                                   AccessPolicy(None), "127.0.0.1", 0)
+    station.start()
+    presses = [threading.Thread(target=_post, args=(station.url + "api/mode", {"mode": "x"}))
+               for _ in range(server.ACTION_WORKERS)]
+    try:
+        for press in presses:
+            press.start()
+        for _ in presses:
+            assert waiting.acquire(timeout=60)
+        assert _post(station.url + "api/mode", {"mode": "x"})[0] == 503
+        assert _post(station.url + "api/stop", {}) == (200, {"ok": True, "message": "stopped"})
+    finally:
+        release.set()
+        for press in presses:
+            press.join(timeout=60)
+        station.close()

@@ -66,6 +66,8 @@ RETRY_MS = 1000
 LOG_EVERY = 10.0
 #: Button presses handled at once (each may wait for a service up to service_timeout).
 ACTION_WORKERS = 4
+#: Actions never refused as busy, with a thread of their own.
+URGENT_ACTIONS = frozenset({"stop"})
 HEADERS = {
     "Cache-Control": "no-store",
     "X-Content-Type-Options": "nosniff",
@@ -137,6 +139,8 @@ class StationServer:
         self.streams_evicted = 0
         self.connections_evicted = 0
         self._pool = concurrent.futures.ThreadPoolExecutor(ACTION_WORKERS, "station-action")
+        # Stop has a thread of its own: four presses waiting for slow services never hold it up.
+        self._stop_pool = concurrent.futures.ThreadPoolExecutor(1, "station-stop")
         self._actions_running = 0
         #: Actions that ran (whatever their answer): what a refused request must not change.
         self.actions_run = 0
@@ -198,6 +202,7 @@ class StationServer:
         if self._watcher is not None:
             self._watcher.join(timeout=5)
         self._pool.shutdown(wait=False, cancel_futures=True)
+        self._stop_pool.shutdown(wait=False, cancel_futures=True)
         try:
             self._sock.close()
         except OSError:
@@ -426,20 +431,22 @@ class StationServer:
             body = parse_json_object(raw)
         except BadRequest as exc:
             return self._refuse(request, 400, "bad-json", str(exc))
-        if self._actions_running >= ACTION_WORKERS:
+        urgent = name in URGENT_ACTIONS
+        if self._actions_running >= ACTION_WORKERS and not urgent:
             return self._refuse(request, 503, "busy", "the station is still answering other "
                                                        "presses; try again")
-        self._actions_running += 1
+        self._actions_running += 0 if urgent else 1
         self.actions_run += 1
         try:
-            ok, message = await asyncio.get_running_loop().run_in_executor(self._pool, action, body)
+            pool = self._stop_pool if urgent else self._pool
+            ok, message = await asyncio.get_running_loop().run_in_executor(pool, action, body)
         except BadRequest as exc:
             return self._refuse(request, 400, "bad-json", str(exc))
         except Exception as exc:  # noqa: BLE001 - a bug behind a button must not kill the page
             return self._refuse(request, 500, "action-failed", f"{name} failed: {type(exc).__name__}: "
                                                                 f"{str(exc)[:120]}")
         finally:
-            self._actions_running -= 1
+            self._actions_running -= 0 if urgent else 1
         self._log(f"{name}: {'done' if ok else 'failed'}: {message}")
         return self._respond(200 if ok else 409, {"ok": ok, "message": message})
 
