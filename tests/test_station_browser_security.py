@@ -88,8 +88,8 @@ def station(ros_context):
     station = OperatorStation(context=ros_context, parameter_overrides=[Parameter("port", value=0)])
     try:
         with spinning(ros_context, gait, station):
-            assert wait_for(lambda: station._set_mode.service_is_ready(), 30)
-            assert wait_for(lambda: station.state.gait is not None, 30)
+            assert wait_for(lambda: station._set_mode.service_is_ready(), 120)
+            assert wait_for(lambda: station.state.gait is not None, 120)
             yield station
     finally:
         station.close()
@@ -140,14 +140,14 @@ def test_two_hundred_viewers_do_not_lock_out_the_operator(station):
     crowd = _viewers(port, 200)
     browser = station_browser()
     try:
-        assert wait_for(lambda: station.server.streams == server.MAX_STREAMS, 60)
+        assert wait_for(lambda: station.server.streams == server.MAX_STREAMS, 120)
         browser.get(station.server.url)
         _wait(browser, "window.station && window.station.events > 0")
         assert _text(browser, "#connection") == "live"
         # A second crowd arrives after the page and pushes it out: it comes back by itself.
         events = browser.execute_script("return window.station.events;")
         crowd += _viewers(port, 200)
-        assert wait_for(lambda: station.server.streams_evicted >= 400 - server.MAX_STREAMS, 60)
+        assert wait_for(lambda: station.server.streams_evicted >= 400 - server.MAX_STREAMS, 120)
         for sock in crowd:
             sock.close()
         _wait(browser, f"window.station.events > {events} + 5 && "

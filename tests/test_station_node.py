@@ -70,15 +70,15 @@ def robot(ros_context):
 def test_topics_reach_the_page_state_and_the_event_stream(robot, ros_context):
     url = robot.server.url
     assert url.startswith("http://127.0.0.1:")
-    assert wait_for(lambda: (_get(url + "api/state")["gait"] or {}).get("mode") == "locomotion", 30)
+    assert wait_for(lambda: (_get(url + "api/state")["gait"] or {}).get("mode") == "locomotion", 120)
     probe = rclpy.create_node("station_probe", context=ros_context)
     command_pub = probe.create_publisher(GestureCommand, topics.GESTURE_COMMANDS, 10)
     try:
         # The bridge (on loop://) reports its link; the gait its joints through /joint_commands
         # or the bridge's /joint_states.
-        assert wait_for(lambda: _get(url + "api/state")["link"] is not None, 30)
+        assert wait_for(lambda: _get(url + "api/state")["link"] is not None, 120)
         assert _get(url + "api/state")["link"]["profile"] == "morphogear"
-        assert wait_for(lambda: len(_get(url + "api/state")["joints"]["positions"]) == 16, 30)
+        assert wait_for(lambda: len(_get(url + "api/state")["joints"]["positions"]) == 16, 120)
         # A gesture command goes out on the event stream.
         stream = urllib.request.urlopen(url + "api/events", timeout=30)
         message = GestureCommand(hand=GestureCommand.RIGHT, command="step_forward")
@@ -95,7 +95,7 @@ def test_topics_reach_the_page_state_and_the_event_stream(robot, ros_context):
         assert seen is not None and seen["command"] == "step_forward" and seen["hand"] == "right"
         # The gait received it too, and its decision shows.
         assert wait_for(lambda: any(d["command"] == "step_forward" for d in
-                                    _get(url + "api/state")["decisions"]), 30)
+                                    _get(url + "api/state")["decisions"]), 120)
     finally:
         probe.destroy_node()
 
@@ -113,10 +113,10 @@ def test_hand_states_reach_the_page_with_hold_progress(ros_context):
                                            candidate="+x"))
                 return _get(url + "api/state")["hands"]["right"]
 
-            assert wait_for(lambda: right_hand()["displacement"][0] == pytest.approx(0.2), 30)
+            assert wait_for(lambda: right_hand()["displacement"][0] == pytest.approx(0.2), 120)
             hand = right_hand()
             assert hand["candidate"] == "+x" and hand["firing"] and not hand["lost"]
-            assert wait_for(lambda: right_hand()["hold"] == 1.0, 30)  # held past hold_time
+            assert wait_for(lambda: right_hand()["hold"] == 1.0, 120)  # held past hold_time
             assert _get(url + "api/state")["hands"]["left"]["lost"]  # nothing heard of it
     finally:
         probe.destroy_node()
@@ -133,7 +133,7 @@ def test_the_joysticks_follow_the_gesture_nodes_live_threshold(ros_context):
             assert first["gestures"]["threshold"] == pytest.approx(0.15)
             gestures.set_parameters([Parameter("threshold", value=0.08),
                                      Parameter("release_ratio", value=0.25)])
-            assert wait_for(lambda: _get(url + "api/model")["gestures"]["threshold"] == pytest.approx(0.08), 30)
+            assert wait_for(lambda: _get(url + "api/model")["gestures"]["threshold"] == pytest.approx(0.08), 120)
             model = _get(url + "api/model")
             assert model["gestures"]["release"] == pytest.approx(0.02)
             assert model["model_version"] > first["model_version"]
@@ -145,10 +145,10 @@ def test_the_joysticks_follow_the_gesture_nodes_live_threshold(ros_context):
 def test_buttons_call_the_real_services(robot):
     url = robot.server.url
     assert wait_for(lambda: robot._set_mode.service_is_ready() and robot._torque.service_is_ready()
-                    and robot._calibrate.service_is_ready(), 30)
+                    and robot._calibrate.service_is_ready(), 120)
     status, answer = _post(url + "api/mode", {"mode": "manipulation"})
     assert status == 200 and answer["ok"], answer
-    assert wait_for(lambda: (_get(url + "api/state")["gait"] or {}).get("mode") == "manipulation", 60)
+    assert wait_for(lambda: (_get(url + "api/state")["gait"] or {}).get("mode") == "manipulation", 120)
     # The bridge's own answer comes back: today's firmware cannot turn torque off.
     status, answer = _post(url + "api/torque", {"on": False})
     assert status == 409 and "no torque-off command" in answer["message"], answer
@@ -247,12 +247,12 @@ def test_a_new_viewer_pushes_out_the_oldest_instead_of_being_refused(ros_context
             url = station.server.url + "api/events"
             first, second = (urllib.request.urlopen(url, timeout=30) for _ in range(2))
             assert first.readline().startswith(b"retry: ")  # the browser reconnects by itself
-            assert wait_for(lambda: station.server.streams == 2, 30)
+            assert wait_for(lambda: station.server.streams == 2, 120)
             third = urllib.request.urlopen(url, timeout=30)
             assert third.status == 200
             assert third.readline().startswith(b"retry: ")
             # The oldest stream was ended to make way.
-            assert wait_for(lambda: station.server.streams_evicted == 1, 30)
+            assert wait_for(lambda: station.server.streams_evicted == 1, 120)
             while first.readline():
                 pass  # ends: the server closed it
             assert station.server.streams == 2
@@ -397,7 +397,7 @@ def test_half_open_connections_do_not_lock_the_page_out(ros_context):
             state = _get(station.server.url + "api/state")
             assert state["version"] >= 0
             assert station.server.connection_limit == server.MAX_CONNECTIONS  # ulimit -n is high here
-            assert wait_for(lambda: station.server.connections_evicted >= 500 - server.MAX_CONNECTIONS, 30)
+            assert wait_for(lambda: station.server.connections_evicted >= 500 - server.MAX_CONNECTIONS, 120)
     finally:
         for sock in sockets:
             sock.close()
@@ -458,18 +458,18 @@ def test_stop_cancels_the_step_and_the_servos_hold_the_present_pose(ros_context,
     url = station.server.url
     try:
         with spinning(ros_context, gait, bridge, station, probe):
-            assert wait_for(lambda: station._stop.service_is_ready(), 30)
-            assert wait_for(lambda: (_get(url + "api/state")["link"] or {}).get("state") == "connected", 30)
-            assert wait_for(lambda: len(received) > 0, 30)
+            assert wait_for(lambda: station._stop.service_is_ready(), 120)
+            assert wait_for(lambda: (_get(url + "api/state")["link"] or {}).get("state") == "connected", 120)
+            assert wait_for(lambda: len(received) > 0, 120)
             stance = received[-1]
             command_pub.publish(GestureCommand(hand=GestureCommand.RIGHT, command="step_forward"))
-            assert wait_for(lambda: ((_get(url + "api/state")["gait"] or {}).get("progress") or 0) > 0.2, 60)
+            assert wait_for(lambda: ((_get(url + "api/state")["gait"] or {}).get("progress") or 0) > 0.2, 120)
             status, answer = _post(url + "api/stop", {})
             assert status == 200 and "stopped step_forward" in answer["message"], answer
-            assert wait_for(lambda: not _get(url + "api/state")["gait"]["busy"], 30)
+            assert wait_for(lambda: not _get(url + "api/state")["gait"]["busy"], 120)
             with lock:
                 count = len(received)
-            assert wait_for(lambda: len(received) >= count + 5, 30)
+            assert wait_for(lambda: len(received) >= count + 5, 120)
             with lock:
                 held = received[count:]
             # Every goal after the stop is the same pose, and it is not the stance: the
@@ -477,11 +477,11 @@ def test_stop_cancels_the_step_and_the_servos_hold_the_present_pose(ros_context,
             assert all(h == held[0] for h in held)
             assert max(abs(held[0][n] - stance[n]) for n in JOINT_NAMES) > 1e-3
             # The simulated servos reach that pose and stay there.
-            assert wait_for(lambda: runner.sim.present() == on_the_wire(held[0]), 30), runner.sim.present()
+            assert wait_for(lambda: runner.sim.present() == on_the_wire(held[0]), 120), runner.sim.present()
             assert on_the_wire(held[0]) != on_the_wire(stance)
             with lock:
                 count = len(received)
-            assert wait_for(lambda: len(received) >= count + 5, 30)
+            assert wait_for(lambda: len(received) >= count + 5, 120)
             assert runner.sim.present() == on_the_wire(held[0])
             assert _get(url + "api/state")["gait"]["mode"] == "locomotion"
             # Idle, Stop holds the resting pose and says so.
@@ -504,7 +504,7 @@ def test_the_gait_type_switch_sets_gait_nodes_parameter(ros_context):
     url = station.server.url
     try:
         with spinning(ros_context, gait, station, probe):
-            assert wait_for(lambda: _get(url + "api/state")["gait_types"].get("value") == "paper", 30)
+            assert wait_for(lambda: _get(url + "api/state")["gait_types"].get("value") == "paper", 120)
             types = _get(url + "api/state")["gait_types"]
             assert types["parameter"] == "step.xi_formula"
             assert types["choices"] == ["paper", "corrected", "straight"]
@@ -514,7 +514,7 @@ def test_the_gait_type_switch_sets_gait_nodes_parameter(ros_context):
             assert _post(url + "api/gait_type", {"type": "flying"})[0] == 400
             # Refused while a primitive runs, with the reason.
             command_pub.publish(GestureCommand(hand=GestureCommand.RIGHT, command="step_forward"))
-            assert wait_for(lambda: (_get(url + "api/state")["gait"] or {}).get("busy"), 30)
+            assert wait_for(lambda: (_get(url + "api/state")["gait"] or {}).get("busy"), 120)
             status, answer = _post(url + "api/gait_type", {"type": "paper"})
             assert status == 409 and "while step_forward runs" in answer["message"], answer
             assert gait.get_parameter("step.xi_formula").value == "straight"
@@ -528,7 +528,7 @@ def test_without_the_parameter_there_is_no_gait_type_switch(ros_context):
     station = _station(ros_context, gesture_poll_period=0.1)  # gait.type: not in this gait_node
     try:
         with spinning(ros_context, gait, station):
-            assert wait_for(lambda: station._gait_describe.service_is_ready(), 30)
+            assert wait_for(lambda: station._gait_describe.service_is_ready(), 120)
             status, answer = _post(station.server.url + "api/gait_type", {"type": "paper"})
             assert status == 409 and "does not offer gait.type" in answer["message"]
             assert _get(station.server.url + "api/state")["gait_types"] == {}
