@@ -20,6 +20,7 @@ SCENE_MARKERS = "/scene_markers"
 
 SET_MODE = "/gait/set_mode"
 EXECUTE = "/gait/execute"
+STOP = "/gait/stop"
 CALIBRATE_NEUTRAL = "/gesture/calibrate_neutral"
 BRIDGE_TORQUE = "/bridge/torque"
 BRIDGE_REBOOT = "/bridge/reboot"

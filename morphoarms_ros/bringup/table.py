@@ -77,6 +77,13 @@ class Options:
     description_file: str | None = None
     #: Serve the graph to Foxglove on this port (None: not).
     foxglove_port: int | None = None
+    #: The relay's UDP port and the station's interface, port and token file (None: the
+    #: params file's).
+    relay_port: int | None = None
+    station_interface: str | None = None
+    station_port: int | None = None
+    station_token_file: str | None = None
+    station_allow_remote: bool = False
 
     def check(self) -> None:
         """Raise ValueError with one sentence for a combination that cannot run."""
@@ -183,6 +190,11 @@ def plan(options: Options, config_dir: Path | None = None,
         sim_overrides = {"profile": profile, "link": str(options.sim_link)}
         bridge_overrides["port"] = str(options.sim_link)
     tf_overrides: dict[str, object] = {}
+    relay_overrides = {} if options.relay_port is None else {"port": options.relay_port}
+    station_overrides = {key: value for key, value in (
+        ("interface", options.station_interface), ("port", options.station_port),
+        ("token_file", options.station_token_file),
+        ("allow_remote", True if options.station_allow_remote else None)) if value is not None}
     for entry in selected_nodes(options):
         if entry.name == "tf_publisher_node" and rsp is not None:
             if not options.description_file:
@@ -191,7 +203,9 @@ def plan(options: Options, config_dir: Path | None = None,
             tf_overrides = {"robot_state": False}  # only the body frames and the markers
         files = tuple(folder / name for name in entry.params_files)
         overrides = {"serial_bridge_node": bridge_overrides, TWIN_NAME: sim_overrides,
-                     "tf_publisher_node": tf_overrides}.get(entry.name, {})
+                     "tf_publisher_node": tf_overrides,
+                     "mocap_relay_node": relay_overrides,
+                     "operator_station": station_overrides}.get(entry.name, {})
         launches.append(Launch(entry.name, "node", entry.executable, files, dict(overrides)))
     if options.foxglove_port is not None:
         launches.append(Launch(FOXGLOVE_NAME, "morphoarms", "morphoarms",
