@@ -59,6 +59,15 @@ def register(subparsers) -> None:
 
 
 def _common(parser) -> None:
+    from morphoarms_ros.commands._arguments import bounded
+    from morphoarms_ros.study.tables import ueq_tables
+
+    parser.add_argument("--ueq-suspicious-at", metavar="N", type=bounded(1, 6, integer=True),
+                        default=ueq_tables().scales_to_flag,
+                        help="flag a UEQ response as suspicious when N or more of its six "
+                             "scales are answered inconsistently (best and worst item more "
+                             "than 3 apart); the UEQ handbook says 2 or 3, its data analysis "
+                             "tool uses 3")
     parser.add_argument("--allow-missing", action="store_true",
                         help="report partial data (blank answers, participants without "
                              "sessions or answers, unreadable bags) instead of failing")
@@ -107,7 +116,7 @@ def run_score(args) -> int:
         sheet = read_answers(args.answers, args.allow_missing)
     except StudyInputError as exc:
         return _fail(exc)
-    scores = score_sheet(sheet, args.tlx_100)
+    scores = score_sheet(sheet, args.tlx_100, args.ueq_suspicious_at)
     print("\n".join(summary_lines(scores)))
     if args.json:
         data = {"answers": str(args.answers), **scores.to_dict()}
@@ -161,7 +170,7 @@ def run_report(args) -> int:
         return _fail(exc)
     try:
         study = load_study(args.folder, bag_metrics(args.replay), args.allow_missing,
-                           args.tlx_100)
+                           args.tlx_100, args.ueq_suspicious_at)
         written = write_report(study, out)
     except (StudyInputError, OSError) as exc:
         if not existed:

@@ -99,11 +99,16 @@ def markdown(study: Study, figures: dict[str, str]) -> str:
     rows.append(["**mean ± sd**"] + [q.ueq.scales[s].summary.text(2) for s in ueq.scales])
     out += _table(["user"] + [s.capitalize() for s in ueq.scales], rows)
     out += [""]
-    rows = [[s.capitalize(), r.summary.text(2), _num(r.alpha, 2), r.benchmark or "-"]
+    rows = [[s.capitalize(), r.summary.text(2), _num(r.alpha, 2),
+             _num(r.alpha_standardized, 2), r.benchmark or "-"]
             for s, r in q.ueq.scales.items()]
-    out += _table(["scale", "mean ± sd", "Cronbach's alpha", "benchmark"], rows)
+    out += _table(["scale", "mean ± sd", "Cronbach's alpha (raw)",
+                   "standardised alpha (UEQ tool)", "benchmark"], rows)
     out += ["", "Scale means on -3..+3; benchmark categories of Schrepp, Hinderks and "
-                "Thomaschewski (2017).", "", f"![UEQ]({figures['ueq']})", ""]
+                "Thomaschewski (2017), a limit belonging to the category above it. Raw "
+                "alpha from the item variances (Cronbach 1951); standardised alpha from the "
+                "mean inter-item correlation, as the UEQ handbook describes it.",
+            "", f"![UEQ]({figures['ueq']})", ""]
     out += ["## Flags", ""]
     out += [f"- {f.participant}: {f.reason} (reported, not dropped)" for f in q.ueq.flags] \
         or ["None."]
@@ -196,7 +201,8 @@ def write_csvs(study: Study, out: Path) -> list[Path]:
                                               f"{q.sus.adjective}"])
         for s, r in q.ueq.scales.items():
             w.writerow([f"ueq_{s}", _cell(r.summary.mean), _cell(r.summary.sd), r.summary.n,
-                        f"{r.benchmark or ''}; alpha {_cell(r.alpha)}"])
+                        f"{r.benchmark or ''}; alpha {_cell(r.alpha)}; standardised alpha "
+                        f"{_cell(r.alpha_standardized)}"])
     return [table1, scores, summary]
 
 

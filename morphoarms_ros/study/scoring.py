@@ -30,14 +30,26 @@ class Questionnaires:
                 "flags": self.flags(), "missing": self.missing}
 
 
-def score_sheet(sheet: AnswerSheet, scale_100: bool = False) -> Questionnaires:
+def score_sheet(sheet: AnswerSheet, scale_100: bool = False,
+                ueq_suspicious_at: int | None = None) -> Questionnaires:
     pairs = {p: c for p, c in sheet.pairs.items()} if sheet.has_pairs else None
     return Questionnaires(
         list(sheet.participants),
         score_sus(sheet.answers(sus_columns())),
         score_tlx(sheet.answers(tlx_columns()), pairs, scale_100),
-        score_ueq(sheet.answers(ueq_columns())),
+        score_ueq(sheet.answers(ueq_columns()), ueq_suspicious_at),
         [p.sentence() for p in sheet.missing])
+
+
+def alpha_text(r) -> str:
+    """A UEQ scale's Cronbach's alpha: the raw one, and the standardised one (the UEQ
+    tool's) beside it where the two differ at two decimals."""
+    def two(v):
+        return "-" if v is None else f"{v:.2f}"
+
+    if not r.alphas_differ:
+        return f"alpha {two(r.alpha)}"
+    return f"alpha {two(r.alpha)} (standardised {two(r.alpha_standardized)})"
 
 
 def summary_lines(q: Questionnaires) -> list[str]:
@@ -55,8 +67,8 @@ def summary_lines(q: Questionnaires) -> list[str]:
                  + (f"; weighted TLX {q.tlx.weighted_summary.text()}"
                     if q.tlx.weighted_summary else ""))
     for scale, r in q.ueq.scales.items():
-        alpha = "-" if r.alpha is None else f"{r.alpha:.2f}"
-        lines.append(f"UEQ {scale}: {r.summary.text(2)}, alpha {alpha}, {r.benchmark or '-'}")
+        lines.append(f"UEQ {scale}: {r.summary.text(2)}, {alpha_text(r)}, "
+                     f"{r.benchmark or '-'}")
     for flag in q.ueq.flags:
         lines.append(f"flag: {flag.participant} (UEQ): {flag.reason}")
     for sentence in q.missing:

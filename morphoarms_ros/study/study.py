@@ -72,7 +72,7 @@ def session_bags(folder: Path) -> tuple[list[Path], list[Path]]:
 
 
 def load_study(folder: str | Path, metrics_of: MetricsFunction, allow_missing: bool = False,
-               scale_100: bool = False) -> Study:
+               scale_100: bool = False, ueq_suspicious_at: int | None = None) -> Study:
     """Read, check and measure a study folder. Raises StudyInputError listing every problem;
     with ``allow_missing`` the ones that only leave data out (blank answers, a participant
     without sessions or without answers, an unreadable bag) become ``study.notes``. Files in
@@ -100,7 +100,7 @@ def load_study(folder: str | Path, metrics_of: MetricsFunction, allow_missing: b
     if partial and not allow_missing:
         raise StudyInputError(partial + [Problem(str(folder), "use --allow-missing to "
                                                               "report the partial data")])
-    return Study(folder, sheet, people, score_sheet(sheet, scale_100), rows,
+    return Study(folder, sheet, people, score_sheet(sheet, scale_100, ueq_suspicious_at), rows,
                  [p.sentence() for p in partial + ignored])
 
 

@@ -6,7 +6,7 @@ from bisect import bisect_right
 from dataclasses import dataclass
 from typing import Mapping, Sequence
 
-from morphoarms_ros.study.stats import Summary, summarize
+from morphoarms_ros.study.stats import Summary, exact, summarize
 from morphoarms_ros.study.tables import sus_tables
 
 
@@ -24,22 +24,34 @@ def sus_score(answers: Sequence[int]) -> float:
     return total * t.factor
 
 
-def percentile_rank(score: float) -> float:
-    """Percentile rank (%) of a SUS score in Sauro and Lewis's table, linear between rows."""
-    table = sus_tables().percentiles
+def percentile_rank(score) -> float:
+    """Percentile rank (%) of a SUS score in Sauro and Lewis's table, linear between rows
+    (computed exactly; a float score is taken as the decimal it prints as)."""
+    table = [(exact(s), exact(p)) for s, p in sus_tables().percentiles]
+    score = exact(score)
     scores = [s for s, _ in table]
     if not scores[0] <= score <= scores[-1]:
-        raise ValueError(f"a SUS score is 0..100, not {score}")
+        raise ValueError(f"a SUS score is 0..100, not {float(score)}")
     i = bisect_right(scores, score) - 1
     if i >= len(table) - 1:
-        return table[-1][1]
+        return float(table[-1][1])
     (s0, p0), (s1, p1) = table[i], table[i + 1]
-    return p0 + (p1 - p0) * (score - s0) / (s1 - s0)
+    return float(p0 + (p1 - p0) * (score - s0) / (s1 - s0))
 
 
-def adjective(score: float) -> str:
-    """The adjective whose mean SUS score (Bangor et al. 2009, Table 3) is nearest."""
-    return min(sus_tables().adjectives, key=lambda a: abs(a[1] - score))[0]
+def adjective(score) -> str:
+    """The adjective whose mean SUS score (Bangor et al. 2009, Table 3) is nearest. The
+    bands meet at the midpoints between two means and a midpoint belongs to the upper
+    adjective ("Good from 61.15"); compared exactly (a float score is taken as the
+    decimal it prints as, so pass ``Summary.exact`` for a mean)."""
+    score = exact(score)
+    ranked = sorted(sus_tables().adjectives, key=lambda a: exact(a[1]))
+    best = ranked[0]
+    for candidate in ranked[1:]:
+        # ascending order: a tie (a midpoint) goes to the later, upper adjective
+        if abs(exact(candidate[1]) - score) <= abs(exact(best[1]) - score):
+            best = candidate
+    return best[0]
 
 
 @dataclass(frozen=True)
@@ -50,11 +62,11 @@ class SusResult:
 
     @property
     def percentile(self) -> float | None:
-        return None if self.summary.mean is None else percentile_rank(self.summary.mean)
+        return None if self.summary.exact is None else percentile_rank(self.summary.exact)
 
     @property
     def adjective(self) -> str | None:
-        return None if self.summary.mean is None else adjective(self.summary.mean)
+        return None if self.summary.exact is None else adjective(self.summary.exact)
 
     def to_dict(self) -> dict:
         pct = self.percentile
@@ -76,4 +88,4 @@ def score_sus(answers: Mapping[str, Sequence[int | None]]) -> SusResult:
             skipped.append(participant)
             continue
         scores[participant] = sus_score(values)
-    return SusResult(scores, summarize(list(scores.values())), skipped)
+    return SusResult(scores, summarize([exact(v) for v in scores.values()]), skipped)
