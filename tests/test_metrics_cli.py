@@ -35,7 +35,29 @@ def test_metrics_table_over_sessions(tmp_path, capsys):
     assert "walk to goal" in lines[header] and "trials" in lines[header]
     assert lines[-1].startswith("mean")
     data = json.loads(out_json.read_text())
-    assert data["recorded"]["trials"] == 2 and data["short"]["trials"] == 0
+    # keyed by each bag as given (two bags that share a file name both stay)
+    assert data[str(recorded)]["trials"] == 2 and data[str(short)]["trials"] == 0
+
+
+def test_metrics_json_keeps_two_bags_that_share_a_file_name(tmp_path, capsys):
+    a = write_scripted_session(tmp_path / "A" / "run", SHORT_SESSION, rate=50, duration=21,
+                               **SHORT_SESSION_PARAMS)
+    b = write_scripted_session(tmp_path / "B" / "run", SHORT_SESSION, rate=50, duration=21,
+                               **SHORT_SESSION_PARAMS)
+    out_json = tmp_path / "m.json"
+    assert morphoarms(["metrics", str(a), str(b), "--json", str(out_json)]) == 0
+    data = json.loads(out_json.read_text())
+    assert sorted(data) == sorted([str(a), str(b)])
+    table = capsys.readouterr().out
+    rows = [line for line in table.splitlines() if line.startswith(str(tmp_path))]
+    assert any(line.startswith(f"{a} ") for line in rows) and \
+        any(line.startswith(f"{b} ") for line in rows)
+    # the same bag twice is refused, in one sentence
+    assert morphoarms(["metrics", str(a), str(a) + "/", "--json",
+                       str(tmp_path / "n.json")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "are the same bag" in err[0]
+    assert not (tmp_path / "n.json").exists()
 
 
 def test_metrics_reports_unusable_bags_and_fails(tmp_path, capsys):

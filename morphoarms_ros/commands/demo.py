@@ -43,7 +43,7 @@ def _explain(event) -> str:
 
 def run(args) -> int:
     from morphoarms_ros.commands.replay import (draw, draw_twin_picture, physics_summary,
-                                                run_replay, write_report)
+                                                run_replay, twin_picture_path, write_report)
     from morphoarms_ros.session.golden import compare
     from morphoarms_ros.session.report import ReportError, SessionReport
 
@@ -89,7 +89,7 @@ def run(args) -> int:
     print(f"report:  {write_report(report, args.json, physics)}")
     print(f"picture: {draw(result.trace, args.bag, args.picture)}")
     if physics is not None:
-        print(f"picture: {draw_twin_picture(result, args.picture)} (the twin's path, the ball)")
+        print(f"picture: {draw_twin_picture(result, twin_picture_path(args.picture))} (the twin's path, the ball)")
         if physics["tipped_over"]:
             from morphoarms_ros.twin.replay import TIPPED_OVER_EXIT, tipped_sentence
 

@@ -39,16 +39,20 @@ def run(args: argparse.Namespace) -> int:
         print(f"error: cannot build the robot description: {exc}", file=sys.stderr)
         return 2
     text = to_urdf(model) if args.format == "urdf" else to_mjcf(model, SCENES.get(args.scene))
-    if args.output:
+    if args.output is not None:
+        import os
+
+        from morphoarms_ros.outputs import OutputError, check_file, write_output
+
         path = Path(args.output)
-        try:
-            with path.open("x") as out:
-                out.write(text)
-        except FileExistsError:
+        if os.path.lexists(path):
             print(f"error: {path} exists; choose another name or remove it first", file=sys.stderr)
             return 1
-        except OSError as exc:
-            print(f"error: cannot write {path}: {exc}", file=sys.stderr)
+        try:
+            check_file(path, "--output")     # an empty path, a missing folder: one sentence
+            write_output(path, text, "--output")   # whole or not at all (a full disk)
+        except OutputError as exc:
+            print(f"error: {exc}", file=sys.stderr)
             return 1
         return 0
     sys.stdout.write(text)

@@ -104,6 +104,13 @@ def run(args) -> int:
             print("error: nothing to plot: the primitive does nothing from this pose", file=sys.stderr)
             return 1
         motion = simulate(samples, config.geometry, config["body_sim.contact_tolerance"])
-        path = plot_trajectory(trajectory, motion, args.plot)
-        print(f"wrote {path}", file=sys.stderr)
+        from morphoarms_ros.outputs import output_file
+
+        try:
+            with output_file(args.plot, "--plot", args.force) as temporary:
+                plot_trajectory(trajectory, motion, temporary)
+        except OutputError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 1
+        print(f"wrote {args.plot}", file=sys.stderr)
     return 0

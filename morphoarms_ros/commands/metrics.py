@@ -36,7 +36,8 @@ def run(args) -> int:
     import json
     from pathlib import Path
 
-    from morphoarms_ros.outputs import JSON_SUFFIXES, OutputError, check_file
+    from morphoarms_ros.outputs import (JSON_SUFFIXES, OutputError, check_file,
+                                        check_not_input, write_output)
     from morphoarms_ros.session.bags import BagError
     from morphoarms_ros.session.core_replay import ReplayError
     from morphoarms_ros.session.metrics import format_metrics, format_table
@@ -44,9 +45,14 @@ def run(args) -> int:
     if args.json:
         try:
             check_file(args.json, "--json", JSON_SUFFIXES, force=args.force)
+            check_not_input(args.json, "--json", {f"the bag {b}": b for b in args.bags})
         except OutputError as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2
+    doubled = _doubled(args.bags)
+    if doubled:
+        print(f"error: {doubled}", file=sys.stderr)
+        return 2
     rows = []
     failed = 0
     for bag in args.bags:
@@ -57,10 +63,42 @@ def run(args) -> int:
             failed += 1
             continue
         print(f"{bag} ({source}): {format_metrics(metrics)}")
-        rows.append((Path(bag).name if Path(bag).name != "bag" else str(bag), metrics))
+        rows.append((bag, metrics))
     if rows:
         print()
-        print(format_table(rows))
+        print(format_table(_labels(rows)))
     if args.json:
-        Path(args.json).write_text(json.dumps({name: m for name, m in rows}, indent=2) + "\n")
+        # keyed by the bag as given: two bags that share a file name both stay
+        try:
+            write_output(args.json, json.dumps({bag: m for bag, m in rows}, indent=2) + "\n",
+                         "--json", args.force)
+        except OutputError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 1
     return 1 if failed else 0
+
+
+def _doubled(bags: list[str]) -> str | None:
+    """The sentence refusing a bag given twice (the same path, resolved), or None."""
+    import os
+
+    seen: dict[str, str] = {}
+    for bag in bags:
+        key = os.path.realpath(bag)
+        if key in seen:
+            return (f"{bag} and {seen[key]} are the same bag; give each bag once")
+        seen[key] = bag
+    return None
+
+
+def _labels(rows: list[tuple[str, dict]]) -> list[tuple[str, dict]]:
+    """Short row labels for the table (the bag's name, or the folder's for a folder named
+    "bag"), the full path where two bags would share a label."""
+    from pathlib import Path
+
+    def short(bag: str) -> str:
+        return Path(bag).name if Path(bag).name != "bag" else str(bag)
+
+    names = [short(bag) for bag, _ in rows]
+    return [(name if names.count(name) == 1 else bag, m)
+            for name, (bag, m) in zip(names, rows)]

@@ -89,7 +89,8 @@ def register(subparsers) -> None:
 def check_outputs(args) -> str | None:
     """Every path the replay will write, checked before it starts (one sentence, or None)."""
     from morphoarms_ros.outputs import (JSON_SUFFIXES, PICTURE_SUFFIXES, OutputError,
-                                        check_distinct, check_file, check_new_folder)
+                                        check_distinct, check_file, check_new_folder,
+                                        check_not_input)
 
     force = getattr(args, "force", False)
     try:
@@ -104,6 +105,13 @@ def check_outputs(args) -> str | None:
             check_new_folder(args.record, "--record")
         check_distinct({"--json": args.json, "--picture": args.picture,
                         "--record": args.record, "--expect": getattr(args, "expect", None)})
+        inputs = {"the bag": args.bag, "--expect": getattr(args, "expect", None),
+                  **{f"--params {p}": p for p in getattr(args, "params", []) or []}}
+        if getattr(args, "update_golden", False):
+            inputs.pop("--expect")              # the one output that replaces an input
+        for option, path in (("--json", args.json), ("--picture", args.picture),
+                             ("--record", args.record)):
+            check_not_input(path, option, inputs)
     except OutputError as exc:
         return str(exc)
     return None
@@ -255,13 +263,13 @@ def run(args) -> int:
         print("error: --update-golden needs --expect GOLDEN (the file to rewrite)", file=sys.stderr)
         return 2
     if args.update_golden:
-        from morphoarms_ros.outputs import JSON_SUFFIXES, OutputError, check_file
+        from morphoarms_ros.outputs import JSON_SUFFIXES, OutputError, check_file, fresh_backup
 
         try:
             check_file(args.expect, "--expect", JSON_SUFFIXES, args.force)
         except OutputError as exc:
             print(f"error: {exc} (with --update-golden; the old golden is then kept as "
-                  f"{args.expect}.bak)", file=sys.stderr)
+                  f"{fresh_backup(args.expect)})", file=sys.stderr)
             return 2
     golden = None
     if args.expect and not args.update_golden:
@@ -278,12 +286,24 @@ def run(args) -> int:
     physics = getattr(result, "physics", None)
     if physics is not None:
         print(physics_summary(physics))
-    if args.json:
-        print(f"report: {write_report(report, args.json, physics)}")
-    if args.picture:
-        print(f"picture: {draw(result.trace, args.bag, args.picture)}")
-        if physics is not None:
-            print(f"picture: {draw_twin_picture(result, args.picture)}")
+    from morphoarms_ros.outputs import OutputError, output_file
+
+    force = getattr(args, "force", False)
+    try:
+        if args.json:
+            print(f"report: {write_report(report, args.json, physics, force)}")
+        if args.picture:
+            with output_file(args.picture, "--picture", force) as temporary:
+                draw(result.trace, args.bag, temporary)
+            print(f"picture: {args.picture}")
+            if physics is not None:
+                twin = twin_picture_path(args.picture)
+                with output_file(twin, "--picture (the twin's)", force) as temporary:
+                    draw_twin_picture(result, temporary)
+                print(f"picture: {twin}")
+    except OutputError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
     if physics is not None and physics["tipped_over"]:
         from morphoarms_ros.twin.replay import TIPPED_OVER_EXIT, tipped_sentence
 
@@ -294,12 +314,18 @@ def run(args) -> int:
     if args.update_golden:
         from pathlib import Path
 
+        from morphoarms_ros.outputs import fresh_backup, write_output
+
         old = Path(args.expect)
-        if old.is_file():
-            backup = old.with_name(old.name + ".bak")
-            backup.write_bytes(old.read_bytes())
-            print(f"previous golden kept as {backup}")
-        print(f"golden updated: {report.write(args.expect)}")
+        try:
+            if old.is_file():
+                backup = fresh_backup(old)     # never over an earlier backup
+                write_output(backup, old.read_bytes(), "the golden's backup")
+                print(f"previous golden kept as {backup}")
+            print(f"golden updated: {report.write(args.expect, '--expect', force)}")
+        except OutputError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 1
         return 0
     if golden is not None:
         comparison = compare(report, golden, args.time_tolerance)
@@ -320,19 +346,18 @@ def twin_picture_path(picture: str) -> str:
     return str(path.with_name(f"{path.stem}_twin{path.suffix}"))
 
 
-def write_report(report, path, physics: dict | None):
-    """The report as JSON, with the ``physics`` section when there is one."""
+def write_report(report, path, physics: dict | None, force: bool = False):
+    """The report as JSON, with the ``physics`` section when there is one, written whole or
+    not at all (OutputError)."""
     if physics is None:
-        return report.write(path)
+        return report.write(path, "--json", force)
     import json
-    from pathlib import Path
+
+    from morphoarms_ros.outputs import write_output
 
     data = report.to_dict()
     data["physics"] = physics
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(data, indent=2) + "\n")
-    return path
+    return write_output(path, json.dumps(data, indent=2) + "\n", "--json", force)
 
 
 def physics_summary(physics: dict) -> str:
@@ -351,12 +376,13 @@ def physics_summary(physics: dict) -> str:
     return "\n".join(lines)
 
 
-def draw_twin_picture(result, picture: str):
+def draw_twin_picture(result, path):
+    """The twin's picture into ``path`` (the caller's temporary for twin_picture_path)."""
     from morphoarms_ros.twin.picture import draw_twin
 
     run = result.physics_run
     kinematic = [(x, y) for _, x, y, _ in result.trace.body] if result.trace and result.trace.body else []
-    return draw_twin(twin_picture_path(picture), run.observer.path_samples(), kinematic,
+    return draw_twin(path, run.observer.path_samples(), kinematic,
                      run.observer.ball_path, run.twin.scene)
 
 

@@ -85,14 +85,16 @@ def _fail(exc) -> int:
 
 
 def run_init(args) -> int:
-    from morphoarms_ros.study.template import write_template
+    from morphoarms_ros.study.template import check_template_folder, write_template
+
+    from morphoarms_ros.outputs import OutputError, output_folder
 
     try:
-        written = write_template(args.folder, args.participants)
-    except (FileExistsError, ValueError) as exc:
+        check_template_folder(args.folder)
+        with output_folder(args.folder, "DIR", marker=False) as building:
+            written = write_template(building, args.participants, name=args.folder.name)
+    except (FileExistsError, ValueError) as exc:   # OutputError is a ValueError
         return _fail(exc)
-    except OSError as exc:
-        return _fail(f"cannot write {args.folder}: {exc.strerror}")
     print(f"wrote {args.folder}: answers.csv, participants.csv, README.md and "
           f"{args.participants} sessions folders ({len(written)} entries); fill them in, then "
           f"run `morphoarms study report {args.folder}`")
@@ -102,7 +104,8 @@ def run_init(args) -> int:
 def run_score(args) -> int:
     import json
 
-    from morphoarms_ros.outputs import JSON_SUFFIXES, OutputError, check_file
+    from morphoarms_ros.outputs import (JSON_SUFFIXES, OutputError, check_file,
+                                        check_not_input, write_output)
     from morphoarms_ros.study.answers import read_answers
     from morphoarms_ros.study.problems import StudyInputError
     from morphoarms_ros.study.scoring import score_sheet, summary_lines
@@ -110,6 +113,7 @@ def run_score(args) -> int:
     try:
         if args.json:
             check_file(args.json, "--json", JSON_SUFFIXES, args.force)
+            check_not_input(args.json, "--json", {"the answers file": args.answers})
     except OutputError as exc:
         return _fail(exc)
     try:
@@ -121,10 +125,11 @@ def run_score(args) -> int:
     if args.json:
         data = {"answers": str(args.answers), **scores.to_dict()}
         try:
-            args.json.write_text(json.dumps(data, indent=2) + "\n")
-        except OSError as exc:
-            return _fail(f"cannot write {args.json}: {exc.strerror}")
-        print(f"wrote {args.json}")
+            written = write_output(args.json, json.dumps(data, indent=2) + "\n", "--json",
+                                   args.force)
+        except OutputError as exc:
+            return _fail(exc)
+        print(f"wrote {written}")
     return 0
 
 
@@ -143,17 +148,8 @@ def bag_metrics(replay: bool = False):
     return measure
 
 
-def _remove_own(folder: Path) -> None:
-    """Remove a report folder this run created and left with nothing but its marker."""
-    from morphoarms_ros.outputs import MARKER
-
-    if [p.name for p in folder.iterdir()] == [MARKER]:
-        (folder / MARKER).unlink()
-        folder.rmdir()
-
-
 def run_report(args) -> int:
-    from morphoarms_ros.outputs import OutputError, own_folder
+    from morphoarms_ros.outputs import OutputError, check_folder, output_folder
     from morphoarms_ros.study.problems import StudyInputError
     from morphoarms_ros.study.report import write_report
     from morphoarms_ros.study.scoring import summary_lines
@@ -163,22 +159,21 @@ def run_report(args) -> int:
         return _fail(f"{args.folder}: no such study folder (make one with "
                      "`morphoarms study init`)")
     target = args.out or args.folder / "report"
-    existed = target.exists()
     try:
-        out = own_folder(target, "--out")   # checked before the bags are measured
+        check_folder(target, "--out")   # checked before the bags are measured
     except OutputError as exc:
         return _fail(exc)
     try:
         study = load_study(args.folder, bag_metrics(args.replay), args.allow_missing,
                            args.tlx_100, args.ueq_suspicious_at)
-        written = write_report(study, out)
-    except (StudyInputError, OSError) as exc:
-        if not existed:
-            _remove_own(out)
-        return _fail(exc if isinstance(exc, StudyInputError)
-                     else f"cannot write the report: {exc.strerror}")
+        # built in a temporary sibling and swapped in whole: a failure or Ctrl-C leaves
+        # the old report (or none), never a mix of the two runs
+        with output_folder(target, "--out") as building:
+            written = [p.relative_to(building) for p in write_report(study, building)]
+    except (StudyInputError, OutputError) as exc:
+        return _fail(exc)
     print("\n".join(summary_lines(study.questionnaires)))
     for note in study.notes:
         print(f"note: {note}")
-    print(f"wrote {out}: " + ", ".join(str(p.relative_to(out)) for p in written))
+    print(f"wrote {target}: " + ", ".join(str(p) for p in written))
     return 0

@@ -77,11 +77,13 @@ class SessionReport:
     def to_json(self) -> str:
         return json.dumps(self.to_dict(), indent=2, sort_keys=False) + "\n"
 
-    def write(self, path: str | Path) -> Path:
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(self.to_json())
-        return path
+    def write(self, path: str | Path, option: str = "report", force: bool = False):
+        """Write the report whole or not at all (morphoarms_ros.outputs.write_output: a
+        symlink only with ``force``); returns where it went (prints as the path, naming a
+        symlink's target). Raises OutputError with one sentence when it cannot."""
+        from morphoarms_ros.outputs import write_output
+
+        return write_output(path, self.to_json(), option, force)
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> "SessionReport":

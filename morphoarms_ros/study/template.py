@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import csv
 import io
+import os
 from pathlib import Path
 
 from morphoarms_ros.study.answers import answer_columns
@@ -80,11 +81,25 @@ lists what was missing.
 """
 
 
-def write_template(folder: str | Path, participants: int = 10) -> list[Path]:
-    """Write the template into ``folder`` (new, or an empty folder). Raises FileExistsError
-    when the folder holds anything: nothing is overwritten."""
+def check_template_folder(folder: str | Path) -> None:
+    """FileExistsError unless ``folder`` is new or an empty folder (nothing is overwritten)."""
     folder = Path(folder)
-    if folder.exists() and (not folder.is_dir() or any(folder.iterdir())):
+    if os.path.lexists(folder) and (not folder.is_dir() or folder.is_symlink()
+                                    or any(folder.iterdir())):
+        raise FileExistsError(f"{folder} exists and is not an empty folder; choose a new one")
+
+
+def write_template(folder: str | Path, participants: int = 10,
+                   name: str | None = None) -> list[Path]:
+    """Write the template into ``folder`` (new, or an empty folder, or the temporary folder
+    ``study init`` builds it in, which may hold only the suite's marker; ``name`` is the
+    study's name in the README, default the folder's). Raises FileExistsError when the
+    folder holds anything else: nothing is overwritten."""
+    from morphoarms_ros.outputs import MARKER
+
+    folder = Path(folder)
+    if os.path.lexists(folder) and (not folder.is_dir() or any(
+            p.name != MARKER for p in folder.iterdir())):
         raise FileExistsError(f"{folder} exists and is not an empty folder; choose a new one")
     if participants < 1:
         raise ValueError("a study needs at least one participant")
@@ -97,7 +112,7 @@ def write_template(folder: str | Path, participants: int = 10) -> list[Path]:
               + _csv_line(PARTICIPANT_COLUMNS)
               + "".join(_csv_line([p] + [""] * (len(PARTICIPANT_COLUMNS) - 1)) for p in ids))
     for name, text in ((ANSWERS, answers), (PARTICIPANTS, people),
-                       ("README.md", README.format(name=folder.name))):
+                       ("README.md", README.format(name=name or folder.name))):
         (folder / name).write_text(text)
         written.append(folder / name)
     for p in ids:
