@@ -38,7 +38,7 @@ def run(args) -> int:
 
     from morphoarms_ros.outputs import (JSON_SUFFIXES, OutputError, check_file,
                                         check_not_input, write_output)
-    from morphoarms_ros.session.bags import BagError
+    from morphoarms_ros.session.bags import BagError, cut_short
     from morphoarms_ros.session.core_replay import ReplayError
     from morphoarms_ros.session.metrics import format_metrics, format_table
 
@@ -63,6 +63,10 @@ def run(args) -> int:
             failed += 1
             continue
         print(f"{bag} ({source}): {format_metrics(metrics)}")
+        partial = cut_short(bag)
+        if partial:
+            print(f"warning: {bag}: {partial}; its figures cover only what was recorded",
+                  file=sys.stderr)
         rows.append((bag, metrics))
     if rows:
         print()

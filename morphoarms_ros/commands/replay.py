@@ -252,6 +252,12 @@ def run_replay(args, *, announce_header: str | None = None,
         return None, 1
     for warning in getattr(result, "warnings", lambda: [])():
         print(f"warning: {warning}", file=sys.stderr)
+    from morphoarms_ros.session.bags import cut_short
+
+    partial = cut_short(args.bag)
+    if partial:
+        print(f"warning: {args.bag}: {partial}; the replay covers only what was recorded",
+              file=sys.stderr)
     return result, None
 
 

@@ -10,6 +10,7 @@ topic whose type cannot be built is reported, never fatal).
 """
 from __future__ import annotations
 
+import contextlib
 import heapq
 import sys
 from dataclasses import dataclass, field
@@ -24,6 +25,37 @@ _STORAGE_SUFFIXES = {".mcap": "mcap", ".db3": "sqlite3"}
 
 class BagError(Exception):
     """A bag cannot be opened, read or written; the message says why, for a person."""
+
+
+#: A file in a bag folder while BagWriter records into it; removed when the bag is closed
+#: complete. Left behind by a recording that was killed or ran out of disk.
+RECORDING_MARKER = ".morphoarms-recording"
+#: metadata.yaml custom_data key saying why a bag is incomplete (a Ctrl-C, a failure).
+CUT_SHORT_KEY = "morphoarms.cut_short"
+
+
+def cut_short(path: str | Path) -> str | None:
+    """Why the bag at ``path`` is incomplete, as a phrase, or None if nothing says so: its
+    metadata.yaml marks it cut short (an interrupted or failed recording), or it has no
+    metadata.yaml because its recorder never closed it (killed, disk full)."""
+    path = Path(path)
+    folder = path if path.is_dir() else path.parent
+    meta = folder / "metadata.yaml"
+    if (folder / RECORDING_MARKER).exists():
+        return "its recording never finished (the recorder was killed or ran out of disk)"
+    if path.is_dir() and not meta.exists():
+        return None
+    if meta.is_file():
+        import yaml
+
+        try:
+            info = yaml.safe_load(meta.read_text())["rosbag2_bagfile_information"]
+            reason = (info.get("custom_data") or {}).get(CUT_SHORT_KEY)
+        except Exception:
+            return None
+        if reason:
+            return f"its recording was cut short ({reason})"
+    return None
 
 
 @dataclass(frozen=True)
@@ -390,6 +422,8 @@ class BagWriter:
     version: int = 9
     _writer: Any = None
     _connections: dict[str, Any] = field(default_factory=dict)
+    _failed: str = ""
+    written: int = 0
 
     def __post_init__(self):
         from rosbags.rosbag2 import StoragePlugin, Writer
@@ -403,6 +437,9 @@ class BagWriter:
         try:
             self._writer = Writer(self.path, version=self.version, storage_plugin=plugin)
             self._writer.open()
+            (self.path / RECORDING_MARKER).write_text(
+                "morphoarms is recording this bag; if this file is still here, the recording "
+                "never finished\n")
         except Exception as exc:
             raise BagError(f"cannot create bag {self.path}: {exc}") from None
 
@@ -425,16 +462,53 @@ class BagWriter:
         return topic in self._connections
 
     def write(self, topic: str, log_time_ns: int, raw: bytes) -> None:
-        self._writer.write(self._connections[topic], int(log_time_ns), raw)
+        """Write one message; a failed write (a full disk) raises BagError at once, in one
+        sentence, and the bag is then closed as cut short."""
+        if self._writer is None:
+            raise BagError(f"the bag {self.path} is closed; nothing more can be written")
+        try:
+            self._writer.write(self._connections[topic], int(log_time_ns), raw)
+        except OSError as exc:
+            from morphoarms_ros.outputs import why_not_written
+
+            self._failed = why_not_written(exc)
+            self.close()
+            raise BagError(f"cannot write to the bag {self.path} ({self._failed}); the "
+                           f"recording stopped after {self.written} messages and the bag "
+                           "is marked as cut short") from None
+        self.written += 1
 
     def write_message(self, topic: str, log_time_ns: int, message: Any) -> None:
         conn = self._connections[topic]
         self.write(topic, log_time_ns, session_typestore().serialize_cdr(message, conn.msgtype))
 
-    def close(self) -> None:
-        if self._writer is not None:
-            self._writer.close()
-            self._writer = None
+    def close(self, cut_short: str | None = None) -> None:
+        """Close the bag (metadata.yaml). It is marked as cut short, in its metadata's
+        custom_data, when ``cut_short`` gives a reason, when a write failed, or when an
+        exception is on its way through the caller (close in a ``finally`` while a Ctrl-C or
+        an error ends the recording early)."""
+        if self._writer is None:
+            return
+        writer, self._writer = self._writer, None
+        in_flight = sys.exc_info()[1]
+        if cut_short is None and self._failed:
+            cut_short = f"a write failed: {self._failed}"
+        if cut_short is None and in_flight is not None:
+            cut_short = ("interrupted by Ctrl-C" if isinstance(in_flight, KeyboardInterrupt)
+                         else f"stopped by an error: {type(in_flight).__name__}")
+        if cut_short:
+            writer.set_custom_data(CUT_SHORT_KEY, cut_short)
+        try:
+            writer.close()
+        except OSError as exc:       # a full disk: the marker file stays and says so
+            from morphoarms_ros.outputs import why_not_written
+
+            if self._failed or in_flight is not None:
+                return
+            raise BagError(f"cannot close the bag {self.path} ({why_not_written(exc)}); it "
+                           "is marked as cut short") from None
+        with contextlib.suppress(OSError):
+            (self.path / RECORDING_MARKER).unlink()
 
 
 def default_qos(reliable: bool = True, depth: int = 100, transient_local: bool = False):

@@ -79,11 +79,11 @@ class SessionReport:
 
     def write(self, path: str | Path, option: str = "report", force: bool = False):
         """Write the report whole or not at all (morphoarms_ros.outputs.write_output: a
-        symlink only with ``force``); returns where it went (prints as the path, naming a
-        symlink's target). Raises OutputError with one sentence when it cannot."""
+        symlink only with ``force``); returns the file written (a symlink's target).
+        Raises OutputError with one sentence when it cannot."""
         from morphoarms_ros.outputs import write_output
 
-        return write_output(path, self.to_json(), option, force)
+        return write_output(path, self.to_json(), option, force).target
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> "SessionReport":
