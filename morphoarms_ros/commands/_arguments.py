@@ -32,6 +32,18 @@ def bounded(lo: float, hi: float, *, integer: bool = False, lo_open: bool = Fals
     return parse
 
 
+def nonempty(kind: str = "path") -> Callable[[str], str]:
+    """An argparse type for a path or URL that may not be empty or blank (``--json ""`` is
+    a mistake, not "no file")."""
+    def parse(text: str) -> str:
+        if not text.strip():
+            raise argparse.ArgumentTypeError(f"the {kind} is empty")
+        return text
+
+    parse.__name__ = kind
+    return parse
+
+
 class HelpFormatter(argparse.HelpFormatter):
     """States each option's default once: appended as ``(default: X)`` unless the help
     already speaks of it, or there is none to state (None, False, an empty list)."""

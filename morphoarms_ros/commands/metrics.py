@@ -5,6 +5,8 @@ import sys
 
 
 def register(subparsers) -> None:
+    from morphoarms_ros.commands._arguments import nonempty
+
     parser = subparsers.add_parser(
         "metrics", help="the paper's task metrics (Table I) of session bags",
         description="Experiment, walk-to-goal, telemanipulation and walk-to-start times and "
@@ -15,21 +17,35 @@ def register(subparsers) -> None:
                         help="a session bag: a folder with metadata.yaml, or one .mcap or .db3 file")
     parser.add_argument("--replay", action="store_true",
                         help="always replay the hand poses, even if the bag recorded /gait_status")
-    parser.add_argument("--json", metavar="FILE", default=None,
-                        help="write {bag: metrics} as JSON")
+    parser.add_argument("--json", metavar="FILE", default=None, type=nonempty(),
+                        help="write {bag: metrics} as JSON, keyed by each BAG as given")
+    parser.add_argument("--longest-span", action="store_true",
+                        help="when a bag's clock jumps (a gap of more than 5 minutes between "
+                             "two messages), measure only its longest consistent span, by "
+                             "replaying its hand poses, instead of refusing it")
     parser.add_argument("--force", action="store_true", help="overwrite an existing --json file")
     parser.set_defaults(func=run)
 
 
-def session_metrics(bag: str, replay: bool = False) -> tuple[str, dict]:
-    """(where the stream came from, metrics dict) of one bag; BagError/ReplayError on failure."""
+def session_metrics(bag: str, replay: bool = False,
+                    longest_span: bool = False) -> tuple[str, dict]:
+    """(where the stream came from, metrics dict) of one bag; BagError/ReplayError on failure.
+    A bag whose clock jumps is refused (ClockJumpError, a BagError), or with
+    ``longest_span`` its longest consistent span is replayed and measured."""
+    from morphoarms_ros.session.bags import SessionBag
+    from morphoarms_ros.session.clock import check_clock
     from morphoarms_ros.session.core_replay import replay_core
     from morphoarms_ros.session.from_topics import report_from_recording
 
+    if not replay:
+        with SessionBag(bag) as opened:
+            if check_clock(opened, None, longest_span) is not None:
+                replay = True           # the recorded stream covers every span: replay one
     report = None if replay else report_from_recording(bag)
     if report is not None:
         return "recorded /gait_status", report.metrics
-    return "core replay", replay_core(bag, trace=False).report.metrics
+    result = replay_core(bag, trace=False, longest_span=longest_span)
+    return "core replay", result.report.metrics
 
 
 def run(args) -> int:
@@ -57,7 +73,7 @@ def run(args) -> int:
     failed = 0
     for bag in args.bags:
         try:
-            source, metrics = session_metrics(bag, args.replay)
+            source, metrics = session_metrics(bag, args.replay, args.longest_span)
         except (BagError, ReplayError, ValueError) as exc:
             print(f"{bag}: error: {exc}", file=sys.stderr)
             failed += 1

@@ -12,6 +12,8 @@ from morphoarms_ros import topics
 
 def add_replay_arguments(parser: argparse.ArgumentParser) -> None:
     """The options replay and demo share."""
+    from morphoarms_ros.commands._arguments import nonempty
+
     parser.add_argument("--mode", choices=("core", "ros"), default="core",
                         help="core: the pure cores on simulated time, no DDS; ros: the real "
                              "nodes on sim time with the STM32 simulator, in lockstep (one "
@@ -31,7 +33,7 @@ def add_replay_arguments(parser: argparse.ArgumentParser) -> None:
                       help="--realtime only: the highest rate the nodes keep up with here (10)")
     parser.add_argument("--profile", choices=("morphogear", "ticks"), default=None,
                         help="wire profile (default: config/bridge.yaml's)")
-    parser.add_argument("--serial", metavar="URL", default=None,
+    parser.add_argument("--serial", metavar="URL", default=None, type=nonempty("URL"),
                         help="--realtime only: the bridge opens this pyserial URL or device "
                              "instead of the built-in STM32 simulator")
     parser.add_argument("--params", metavar="FILE", action="append", default=[],
@@ -43,11 +45,17 @@ def add_replay_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--right-topic", default=topics.HAND_POSE["right"],
                         help=f"the bag's topic of the right hand pose (default: "
                              f"{topics.HAND_POSE['right']})")
-    parser.add_argument("--json", metavar="REPORT", default=None, help="write the report here")
-    parser.add_argument("--picture", metavar="PNG", default=None,
+    parser.add_argument("--json", metavar="REPORT", default=None, type=nonempty(),
+                        help="write the report here")
+    parser.add_argument("--picture", metavar="PNG", default=None, type=nonempty(),
                         help="draw the session picture here")
-    parser.add_argument("--record", metavar="OUT", default=None,
+    parser.add_argument("--record", metavar="OUT", default=None, type=nonempty(),
                         help="record the replay's inputs and outputs into a new bag")
+    parser.add_argument("--longest-span", action="store_true",
+                        help="core mode: when the bag's clock jumps (a gap of more than 5 "
+                             "minutes between two messages, as a Pi recording before its NTP "
+                             "sync leaves), replay only its longest consistent span instead "
+                             "of refusing the bag")
     parser.add_argument("--physics", action="store_true",
                         help="core mode: the MuJoCo physics twin in place of the kinematic "
                              "body simulator, behind the simulated STM32; the report gains "
@@ -215,10 +223,21 @@ def run_replay(args, *, announce_header: str | None = None,
     if announce_header and not args.quiet:
         print(announce_header, flush=True)
     trace = bool(args.picture)  # the series are kept only for a picture
+    longest_span = getattr(args, "longest_span", False)
+    if longest_span and args.mode != "core":
+        print("error: --longest-span applies to --mode core", file=sys.stderr)
+        return None, 2
     try:
+        if args.mode != "core":     # core mode checks the clock itself, where it reads
+            from morphoarms_ros.session.bags import SessionBag
+            from morphoarms_ros.session.clock import check_clock
+
+            with SessionBag(args.bag) as opened:
+                check_clock(opened, settings.hand_topics.values())
         if args.mode == "core":
             result = replay_core(args.bag, settings, on_command=on_command, progress=progress,
-                                 record=args.record, trace=trace, physics=physics)
+                                 record=args.record, trace=trace, physics=physics,
+                                 longest_span=longest_span)
             if physics is not None:
                 result.physics = physics.report(result.report.primitives)
                 result.physics_run = physics

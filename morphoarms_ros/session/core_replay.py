@@ -206,12 +206,17 @@ def check_hand_topics(bag: SessionBag, hand_topics: Mapping[str, str],
 
 def hand_samples(bag: SessionBag, hand_topics: Mapping[str, str],
                  on_bad: Callable[[str], None] | None = None,
-                 recorder: "CoreRecorder | None" = None) -> Iterator[HandSample]:
+                 recorder: "CoreRecorder | None" = None,
+                 window=None) -> Iterator[HandSample]:
     """The hand poses in log-time order. A message that does not decode is reported through
-    ``on_bad`` and replayed as an invalid sample (as a garbled tracker frame would be)."""
+    ``on_bad`` and replayed as an invalid sample (as a garbled tracker frame would be).
+    ``window`` (a morphoarms_ros.session.clock.Span) keeps only the poses inside it, timed
+    from its start (--longest-span of a bag whose clock jumps)."""
     by_topic = {topic: hand for hand, topic in hand_topics.items()}
-    start = bag.info.start_ns
+    start = bag.info.start_ns if window is None else window.start_ns
     for message in bag.messages(by_topic):
+        if window is not None and not window.start_ns <= message.log_time_ns <= window.end_ns:
+            continue
         hand = by_topic[message.topic]
         log_ns = message.log_time_ns - start
         if recorder is not None:
@@ -556,17 +561,23 @@ def replay_core(bag_path: str | Path, settings: ReplaySettings | None = None,
                 on_command: Callable[[CommandEvent], None] | None = None,
                 progress: Callable[[float, float], None] | None = None,
                 trace: bool = True, record: str | Path | None = None,
-                physics=None) -> CoreReplayResult:
+                physics=None, longest_span: bool = False) -> CoreReplayResult:
     """Replay ``bag_path`` deterministically; raises BagError / ReplayError with a message.
 
     ``physics`` (a morphoarms_ros.twin.replay.PhysicsRun) puts the physics twin behind the
-    simulated STM32; the replay ends early when it says ``stopped`` (a tip-over)."""
+    simulated STM32; the replay ends early when it says ``stopped`` (a tip-over). A bag
+    whose clock jumps is refused (ClockJumpError), or with ``longest_span`` replayed over
+    its longest consistent span only (morphoarms_ros.session.clock)."""
+    from morphoarms_ros.session.clock import check_clock
+
     settings = settings or settings_for_bag(bag_path)
     bad: list[str] = []
     with SessionBag(bag_path) as bag:
         check_hand_topics(bag, settings.hand_topics, settings.required_hands)
-        duration = bag.info.duration_s
-        recorder = CoreRecorder(record, bag.info.start_ns) if record else None
+        window = check_clock(bag, settings.hand_topics.values(), longest_span)
+        duration = bag.info.duration_s if window is None else window.duration_s
+        start_ns = bag.info.start_ns if window is None else window.start_ns
+        recorder = CoreRecorder(record, start_ns) if record else None
         pipeline = CorePipeline(settings, trace=trace, on_command=on_command, recorder=recorder)
         if physics is not None:
             physics.attach(pipeline)
@@ -574,7 +585,8 @@ def replay_core(bag_path: str | Path, settings: ReplaySettings | None = None,
         count = 0
         end_ns = 0
         try:
-            for sample in hand_samples(bag, settings.hand_topics, bad.append, recorder):
+            for sample in hand_samples(bag, settings.hand_topics, bad.append, recorder,
+                                       window):
                 pipeline.pose(sample)
                 end_ns = sample.log_ns
                 count += 1
