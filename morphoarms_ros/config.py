@@ -52,9 +52,16 @@ def _flatten(prefix: str, value: Any, out: dict[str, Any]) -> None:
 def load_yaml(name: str | os.PathLike) -> tuple[Path, Any]:
     """Read a YAML file (a bare name is looked up in the config folder): (path, document).
     A missing or malformed file raises ConfigError naming it."""
+    from morphoarms_ros.inputs import InputFileError, read_input_text
+
     path = config_path(str(name))
     try:
-        return path, (yaml.safe_load(path.read_text()) or {})
+        # a regular file only: a FIFO or /dev/zero named as a params file would hang
+        return path, (yaml.safe_load(read_input_text(path, "the params file")) or {})
+    except InputFileError as exc:
+        raise ConfigError(str(exc)) from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{path} is not UTF-8 text (byte {exc.start})") from None
     except OSError as exc:
         raise ConfigError(f"cannot read {path}: {exc}") from exc
     except yaml.YAMLError as exc:

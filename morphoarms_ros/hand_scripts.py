@@ -231,6 +231,9 @@ def save_trajectory(path: str | Path, frames: Iterable[HandFrame]) -> None:
 def load_trajectory(path: str | Path) -> list[HandFrame]:
     """Read a :func:`save_trajectory` CSV; ValueError naming the line for bad rows or
     times that go backwards."""
+    from morphoarms_ros.inputs import check_regular_file
+
+    check_regular_file(path, "the trajectory")   # a FIFO or /dev/zero would hang or fill memory
     frames: list[HandFrame] = []
     with open(path, newline="") as handle:
         reader = csv.reader(handle)

@@ -174,7 +174,7 @@ def test_frames_config_that_cannot_be_read(capsys, tmp_path, action):
     broken.write_text("serial_bridge_node: [\n")
     extra = (["--joints", json.dumps(stance_pose())] if action == "encode"
              else ["ffff0a0296009600960096009b"])
-    for config, expected in ((tmp_path, "Is a directory"), (broken, "is not valid YAML (line 2")):
+    for config, expected in ((tmp_path, "is a folder, not a regular file"), (broken, "is not valid YAML (line 2")):
         err = refused(capsys, ["frames", action, "--profile", "morphogear", "--config", str(config),
                                *extra])
         assert expected in err and len(err.strip().splitlines()) == 1, err
@@ -263,7 +263,7 @@ DEEP = "[" * 60000 + "]" * 60000
 @pytest.mark.parametrize("argv, expected", [
     (["frames", "encode", "--profile", "ticks", "--joints", DEEP], "nested too deeply"),
     (["gait", "step_forward", "--set", f"time_scale={DEEP}"], "not a YAML scalar"),
-    (["gait", "step_forward", "--set", "time_scale=" + "1" * 6000], "not a YAML scalar"),
+    (["gait", "step_forward", "--set", "time_scale=" + "1" * 6000], "is too large"),
     (["gait", "step_forward", "--set", "duration.step=" + "1" * 400], "the number is too large"),
 ])
 def test_absurd_values_are_one_line(capsys, argv, expected):

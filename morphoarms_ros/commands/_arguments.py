@@ -17,11 +17,19 @@ def bounded(lo: float, hi: float, *, integer: bool = False, lo_open: bool = Fals
     interval = f"{'(' if lo_open else '['}{lo:g}, {hi:g}]" + (f" {unit}" if unit else "")
 
     def parse(text: str):
+        from morphoarms_ros.numbers import INTEGER, REAL, parse_integer, parse_real
+
+        # the suite's one number grammar: 010 is ten, 1_0 is no number, 1e300 is finite
+        if integer and not INTEGER.match(text.strip()):
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer")
+        if not integer and not REAL.match(text.strip()):
+            if text.strip().lower().lstrip("+-") in ("nan", "inf", "infinity"):
+                raise argparse.ArgumentTypeError(f"{text} is not a finite number")
+            raise argparse.ArgumentTypeError(f"{text!r} is not a number")
         try:
-            value = int(text) if integer else float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(
-                f"{text!r} is not {'an integer' if integer else 'a number'}") from None
+            value = parse_integer(text) if integer else parse_real(text)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
         if not math.isfinite(value):
             raise argparse.ArgumentTypeError(f"{text} is not a finite number")
         if value < lo or value > hi or (lo_open and value == lo):

@@ -38,8 +38,13 @@ def register(subparsers) -> None:
 def _parse_value(item: str, text: str):
     import yaml
 
+    from morphoarms_ros.numbers import NumberError, yaml_loader
+
     try:
-        value = yaml.safe_load(text)
+        # numbers by the suite's grammar (010 is ten, 1e300 a number, 1_0 none)
+        value = yaml.load(text, Loader=yaml_loader())
+    except NumberError as exc:
+        raise ValueError(f"--set {_short(item)}: {exc}") from None
     except (yaml.YAMLError, RecursionError, ValueError):  # ValueError: a 5000-digit integer
         raise ValueError(f"--set {_short(item)}: the value is not a YAML scalar or list") from None
     for number in value if isinstance(value, list) else [value]:

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+import os
 import struct
 from collections import deque
 from dataclasses import dataclass, field
@@ -152,7 +153,7 @@ def settings_for_bag(bag_path: str | Path, hand_topics: Mapping[str, str] | None
     extras = list(extra_params)
     bag_path = Path(bag_path)
     folder = bag_path if bag_path.is_dir() else bag_path.parent
-    if (folder / SESSION_PARAMS_FILE).is_file():
+    if os.path.lexists(folder / SESSION_PARAMS_FILE):   # not a regular file: an error when read
         extras.insert(0, folder / SESSION_PARAMS_FILE)
     if profile is not None and profile not in PROFILES:
         raise ReplayError(f"unknown profile {profile!r}; choose {' or '.join(PROFILES)}")

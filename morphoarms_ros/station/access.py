@@ -39,10 +39,13 @@ def is_loopback(interface: str) -> bool:
 
 def read_token_file(path: str | os.PathLike) -> str:
     """The token in ``path``; refuses a file others can read or write, and a short token."""
+    from morphoarms_ros.inputs import read_input_text
+
     file = Path(path)
     try:
         info = file.stat()
-        text = file.read_text().strip()
+        # checked as a regular file before it is read: a FIFO or /dev/zero would hang
+        text = read_input_text(file, "the token file", max_bytes=64 * 1024).strip()
     except OSError as exc:
         raise ValueError(f"cannot read the token file {file}: {exc.strerror or exc}") from None
     if not stat.S_ISREG(info.st_mode):

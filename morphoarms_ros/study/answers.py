@@ -8,6 +8,7 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from morphoarms_ros.numbers import parse_integer
 from morphoarms_ros.study.problems import Collector, Problem, StudyInputError, read_rows
 from morphoarms_ros.study.tables import sus_tables, tlx_tables, ueq_tables
 
@@ -155,7 +156,7 @@ def _answers_of(participant: str, cells: list[str], index: dict[str, int], line:
             found.missing(f"no answer for {participant}", line, column)
             continue
         try:
-            value = int(text)
+            value = parse_integer(text)    # 010 is ten; 1_0, 1.0 and 3 in Arabic digits are refused
         except ValueError:
             found.error(f"{text!r} is not a whole number from {low} to {high}", line, column)
             continue

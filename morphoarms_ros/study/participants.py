@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from morphoarms_ros.study.answers import PARTICIPANT, participant_problem
+from morphoarms_ros.numbers import parse_integer
 from morphoarms_ros.study.problems import Collector, Problem, StudyInputError, read_rows
 
 COLUMNS = [PARTICIPANT, "age", "sex", "arm_experience", "mocap_experience"]
@@ -29,9 +30,11 @@ def read_participants(path: str | Path, allow_missing: bool = False,
     header_line, header, body = read_rows(path, shown)
     table = ParticipantTable(shown)
     found = Collector(shown, allow_missing, table.missing)
-    for column in header:
+    for i, column in enumerate(header):
         if column not in COLUMNS:
             found.error(f"unknown column {column!r}", header_line, column)
+        if column in header[:i]:
+            found.error("the column appears twice", header_line, column)
     if PARTICIPANT not in header:
         found.error("the required column is missing", header_line, PARTICIPANT)
         raise StudyInputError(found.problems)
@@ -41,7 +44,10 @@ def read_participants(path: str | Path, allow_missing: bool = False,
     index = {c: i for i, c in enumerate(header)}
     lines: dict[str, int] = {}
     for line, cells in body:
-        cells = [c.strip() for c in cells] + [""] * (len(header) - len(cells))
+        cells = [c.strip() for c in cells]
+        if len(cells) > len(header) and any(cells[len(header):]):
+            found.error(f"{len(cells)} cells but {len(header)} columns", line)
+        cells += [""] * (len(header) - len(cells))
         participant = cells[index[PARTICIPANT]]
         problem = participant_problem(participant, lines, shown, line)
         if problem:
@@ -66,7 +72,7 @@ def read_participants(path: str | Path, allow_missing: bool = False,
 
 def _age(text: str, line: int, found: Collector) -> int | None:
     try:
-        age = int(text)
+        age = parse_integer(text)
     except ValueError:
         found.error(f"{text!r} is not a whole number of years", line, "age")
         return None

@@ -1,0 +1,172 @@
+"""Inputs that used to hang or mislead (issue 21, items 4 and 5): a FIFO or /dev/zero named
+as any input file, a huge or multi-line or tab-separated CSV, participants.csv shapes, the
+number grammar. Each bad input is one sentence and never a hang or a traceback."""
+from __future__ import annotations
+
+import os
+import shutil
+from pathlib import Path
+
+import pytest
+
+from morphoarms_ros.cli import main as morphoarms
+from morphoarms_ros.inputs import InputFileError, check_regular_file, read_input_text
+from morphoarms_ros.numbers import NumberError, parse_integer, parse_number, parse_real
+from morphoarms_ros.study.answers import answer_columns, read_answers
+from morphoarms_ros.study.participants import COLUMNS, read_participants
+from morphoarms_ros.study.problems import StudyInputError
+
+REPO = Path(__file__).resolve().parent.parent
+DEMO_BAG = REPO / "data" / "demo_session" / "bag"
+
+
+def _error_line(capsys) -> str:
+    err = [line for line in capsys.readouterr().err.strip().splitlines()
+           if not line.startswith("warning:")]
+    assert len(err) == 1, err
+    assert "Traceback" not in err[0]
+    return err[0]
+
+
+@pytest.fixture
+def fifo(tmp_path) -> Path:
+    path = tmp_path / "pipe.csv"
+    os.mkfifo(path)
+    return path
+
+
+# ------------------------------------------------------------------ not a regular file
+def test_the_one_check_names_what_the_path_is(tmp_path, fifo):
+    for path, kind in ((fifo, "a FIFO"), (Path("/dev/zero"), "a character device"),
+                       (tmp_path, "a folder")):
+        with pytest.raises(InputFileError) as caught:
+            check_regular_file(path, "the answers")
+        assert f"is {kind}" in str(caught.value) and "not a regular file" in str(caught.value)
+    with pytest.raises(InputFileError, match="no such file"):
+        read_input_text(tmp_path / "absent", "the answers")
+    big = tmp_path / "big"
+    big.write_bytes(b"x" * 2048)
+    with pytest.raises(InputFileError, match="right file"):
+        read_input_text(big, "the token", max_bytes=1024)
+
+
+def test_a_fifo_or_dev_zero_as_answers_csv(capsys, fifo):
+    for path in (fifo, "/dev/zero"):
+        assert morphoarms(["study", "score", str(path)]) == 1
+        line = _error_line(capsys)
+        assert "not a regular file" in line
+
+
+def test_a_fifo_or_dev_zero_as_a_params_file(capsys, fifo):
+    for path in (fifo, "/dev/zero"):
+        assert morphoarms(["replay", str(DEMO_BAG), "--params", str(path), "--quiet"]) == 2
+        assert "not a regular file" in _error_line(capsys)
+
+
+def test_a_fifo_as_a_trajectory_and_as_a_token_file(capsys, fifo):
+    assert morphoarms(["mocap-sim", "--trajectory", str(fifo), "--port", "59999"]) == 2
+    assert "not a regular file" in _error_line(capsys)
+    from morphoarms_ros.station.access import read_token_file
+
+    with pytest.raises(ValueError, match="not a regular file"):
+        read_token_file(fifo)
+    with pytest.raises(ValueError, match="not a regular file"):
+        read_token_file("/dev/zero")
+
+
+def test_a_session_params_yaml_that_is_not_a_file_is_an_error(tmp_path, capsys):
+    bag = Path(shutil.copytree(DEMO_BAG, tmp_path / "bag"))
+    for extra in bag.glob("session_params.yaml"):
+        extra.unlink()
+    (bag / "session_params.yaml").mkdir()
+    assert morphoarms(["replay", str(bag), "--quiet"]) == 2
+    line = _error_line(capsys)
+    assert "session_params.yaml is a folder, not a regular file" in line
+
+
+# ------------------------------------------------------------------ CSV shapes
+def _answers_text(notes: str | None = None, participants: int = 2) -> str:
+    columns = answer_columns() + (["notes"] if notes is not None else [])
+    rows = []
+    for i in range(participants):
+        row = [f"P{i}"] + ["10"] * 6 + ["4", "2"] * 5 + ["5"] * 26
+        if notes is not None:
+            row.append(notes)
+        rows.append(",".join(row))
+    return ",".join(columns) + "\n" + "\n".join(rows) + "\n"
+
+
+def test_a_multi_line_quoted_notes_cell_as_excel_writes_it(tmp_path):
+    path = tmp_path / "answers.csv"
+    path.write_text(_answers_text('"first line\r\n# not a comment, ""quoted""\r\nlast"'))
+    sheet = read_answers(path)
+    assert sheet.participants == ["P0", "P1"]
+    assert sheet.lines == {"P0": 2, "P1": 5}           # rows are the lines they start on
+
+
+def test_a_cell_over_128_kib_is_one_sentence(tmp_path, capsys):
+    path = tmp_path / "answers.csv"
+    path.write_text(_answers_text("x" * (200 * 1024)))
+    assert morphoarms(["study", "score", str(path)]) == 1
+    assert "row 2: a cell is longer than 128 KiB" in _error_line(capsys)
+
+
+def test_a_quote_never_closed_is_one_sentence(tmp_path, capsys):
+    path = tmp_path / "answers.csv"
+    path.write_text(_answers_text('"never closed', participants=1))
+    assert morphoarms(["study", "score", str(path)]) == 1
+    assert "row 2: a quoted cell is never closed" in _error_line(capsys)
+
+
+def test_a_tab_separated_file_gets_a_hint(tmp_path, capsys):
+    path = tmp_path / "answers.csv"
+    path.write_text(_answers_text().replace(",", "\t"))
+    assert morphoarms(["study", "score", str(path)]) == 1
+    assert "separated by tabs" in _error_line(capsys)
+
+
+def test_participants_csv_refuses_extra_cells_and_doubled_columns(tmp_path):
+    path = tmp_path / "participants.csv"
+    path.write_text(",".join(COLUMNS) + "\nP01,30,f,none,none,surplus\n")
+    with pytest.raises(StudyInputError) as caught:
+        read_participants(path)
+    assert any("6 cells but 5 columns" in p.message for p in caught.value.problems)
+    path.write_text(",".join(COLUMNS + ["age"]) + "\nP01,30,f,none,none,31\n")
+    with pytest.raises(StudyInputError) as caught:
+        read_participants(path)
+    assert any(p.message == "the column appears twice" and p.column == "age"
+               for p in caught.value.problems)
+
+
+# ------------------------------------------------------------------ numbers
+def test_the_number_grammar_people_expect():
+    assert parse_integer("010") == 10 and parse_integer("+7") == 7
+    assert parse_real("1e300") == 1e300 and parse_number("2.5") == 2.5
+    for bad in ("1_0", "0x10", "٣", "1.0.0", "", "1e", "nan"):
+        with pytest.raises(NumberError):
+            parse_number(bad)
+    with pytest.raises(NumberError, match="finite"):
+        parse_real("1e999")
+
+
+def test_answers_refuse_1_0_and_read_010_as_ten(tmp_path):
+    path = tmp_path / "answers.csv"
+    text = _answers_text().replace("P0,10,", "P0,1_0,", 1).replace("P1,10,", "P1,010,", 1)
+    path.write_text(text)
+    with pytest.raises(StudyInputError) as caught:
+        read_answers(path)
+    assert [p.message for p in caught.value.problems] == \
+        ["'1_0' is not a whole number from 1 to 20"]
+
+
+def test_set_and_option_numbers(capsys):
+    with pytest.raises(SystemExit) as caught:       # an argparse error
+        morphoarms(["gait", "step_forward", "--rate", "1_0"])
+    assert caught.value.code == 2
+    assert "'1_0' is not a number" in capsys.readouterr().err
+    assert morphoarms(["gait", "step_forward", "--set", "time_scale=1e300"]) == 2
+    assert "time_scale=1e+300 is outside" in _error_line(capsys)     # a number, in no range
+    assert morphoarms(["gait", "step_forward", "--set", "time_scale=010"]) == 0
+    out = capsys.readouterr().out
+    assert morphoarms(["gait", "step_forward", "--set", "time_scale=10"]) == 0
+    assert capsys.readouterr().out == out                               # 010 is ten, not 8
