@@ -88,3 +88,67 @@ def load_node_params(file_name: str | os.PathLike, node_name: str) -> dict[str, 
             raise ConfigError(f"{path}: section {section!r} needs a ros__parameters mapping")
         _flatten("", body.get("ros__parameters", {}), params)
     return params
+
+
+def known_parameters() -> dict[str, frozenset[str]]:
+    """Every node's parameters, flattened, as the files in config/ give them (a test keeps
+    each file equal to its node's declared parameters); "/**" holds the shared ones."""
+    known: dict[str, set[str]] = {}
+    for file in sorted(config_dir().glob("*.yaml")):
+        try:
+            _, document = load_yaml(file)
+        except ConfigError:
+            continue
+        if not isinstance(document, dict):
+            continue
+        for section, body in document.items():
+            if not (isinstance(body, dict) and isinstance(body.get("ros__parameters"), dict)):
+                continue
+            flat: dict[str, Any] = {}
+            _flatten("", body["ros__parameters"], flat)
+            known.setdefault(str(section).lstrip("/") or "/**", set()).update(flat)
+    if "**" in known:
+        known["/**"] = known.pop("**")
+    return {node: frozenset(names) for node, names in known.items()}
+
+
+#: Parameters every rclpy node has besides its own.
+RCLPY_PARAMETERS = frozenset({"use_sim_time", "start_type_description_service"})
+
+
+def params_file_problems(path: str | os.PathLike, option: str = "--params") -> list[str]:
+    """Typos in a ROS params file, one sentence each: a section naming no node of the suite
+    (a misspelt node name) and a parameter its node does not have, each with the nearest
+    name when there is one. ConfigError if the file cannot be read at all."""
+    import difflib
+
+    file, document = load_yaml(path)
+    if not isinstance(document, dict):
+        raise ConfigError(f"{file}: expected a mapping of node names")
+    known = known_parameters()
+    shared = known.get("/**", frozenset())
+    every = frozenset().union(*known.values()) if known else frozenset()
+    nodes = sorted(n for n in known if n != "/**")
+    problems = []
+    for section, body in document.items():
+        name = str(section)
+        node = "/**" if name in ("/**", "**") else name.lstrip("/")
+        if node != "/**" and node not in known:
+            near = difflib.get_close_matches(node, nodes, n=1)
+            hint = f"; did you mean {near[0]}?" if near else f" (the nodes: {', '.join(nodes)})"
+            problems.append(f"{option} {file}: {name!r} is no node of the suite{hint}")
+            continue
+        if not (isinstance(body, dict) and isinstance(body.get("ros__parameters", {}), dict)):
+            problems.append(f"{option} {file}: section {name!r} needs a ros__parameters mapping")
+            continue
+        flat: dict[str, Any] = {}
+        _flatten("", body.get("ros__parameters") or {}, flat)
+        allowed = (every if node == "/**" else known[node] | shared) | RCLPY_PARAMETERS
+        for parameter in flat:
+            if parameter in allowed:
+                continue
+            near = difflib.get_close_matches(parameter, sorted(allowed), n=1)
+            hint = f"; did you mean {near[0]}?" if near else ""
+            owner = "no node" if node == "/**" else node
+            problems.append(f"{option} {file}: {owner} has no parameter {parameter!r}{hint}")
+    return problems

@@ -170,3 +170,65 @@ def test_set_and_option_numbers(capsys):
     out = capsys.readouterr().out
     assert morphoarms(["gait", "step_forward", "--set", "time_scale=10"]) == 0
     assert capsys.readouterr().out == out                               # 010 is ten, not 8
+
+
+# ------------------------------------------------------------------ absurd poses in a bag
+def _with_absurd_poses(source: Path, out: Path, every: int = 50) -> int:
+    """A copy of ``source`` whose every ``every``-th left-hand pose is at x = 1e300 (finite,
+    absurd); returns how many."""
+    from morphoarms_ros.session.bags import BagWriter, SessionBag, session_typestore
+
+    store = session_typestore()
+    changed = 0
+    with SessionBag(source) as bag, BagWriter(out, "mcap") as writer:
+        n = 0
+        for m in bag.messages():
+            writer.add_topic(m.topic, m.msgtype)
+            raw = m.raw
+            if m.topic == "/hand/left/pose":
+                n += 1
+                if n % every == 0:
+                    msg = bag.decode(m)
+                    msg.pose.position.x = 1e300
+                    raw = store.serialize_cdr(msg, m.msgtype)
+                    changed += 1
+            writer.write(m.topic, m.log_time_ns, raw)
+    return changed
+
+
+def test_absurd_finite_poses_are_rejected_and_counted_in_replay(tmp_path, capsys):
+    from morphoarms_ros.mocap.relay import configured_workspace_radius
+    from morphoarms_ros.session.core_replay import replay_core
+
+    bag = tmp_path / "absurd"
+    changed = _with_absurd_poses(DEMO_BAG, bag)
+    assert changed > 0
+    result = replay_core(bag, trace=False)
+    assert result.out_of_workspace == {"left": changed}
+    warning = [w for w in result.warnings() if "workspace_radius" in w]
+    assert warning == [f"left hand: {changed} pose(s) farther from the origin than the "
+                       f"relay's workspace_radius ({configured_workspace_radius():g} m) were "
+                       "rejected and replayed as invalid samples"]
+    # replayed as invalid samples, exactly as the recogniser counts a NaN pose
+    assert result.hand_counters["left"]["invalid_samples"] >= changed
+    assert morphoarms(["replay", str(bag), "--quiet"]) == 0
+    assert f"left hand: {changed} pose(s) farther" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------------ --params typos
+def test_params_file_typos_are_reported(tmp_path, capsys):
+    from morphoarms_ros.config import params_file_problems
+
+    good = tmp_path / "good.yaml"
+    good.write_text("gait_node:\n  ros__parameters:\n    time_scale: 0.5\n"
+                    "/**:\n  ros__parameters:\n    use_sim_time: true\n")
+    assert params_file_problems(good) == []
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("gait_nod:\n  ros__parameters:\n    time_scale: 0.5\n"
+                   "gesture_node:\n  ros__parameters:\n    hold_tme: 0.5\n")
+    problems = params_file_problems(bad)
+    assert problems[0] == f"--params {bad}: 'gait_nod' is no node of the suite; did you mean gait_node?"
+    assert problems[1].startswith(f"--params {bad}: gesture_node has no parameter 'hold_tme'")
+    assert morphoarms(["replay", str(DEMO_BAG), "--params", str(bad), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 2 and all(line.startswith("error: --params") for line in err)

@@ -193,6 +193,14 @@ def run_replay(args, *, announce_header: str | None = None,
                   "URL such as loop://)", file=sys.stderr)
             return None, 2
     try:
+        from morphoarms_ros.config import params_file_problems
+
+        # a misspelt node or parameter in a --params file would change nothing, silently
+        typos = [p for name in args.params for p in params_file_problems(name)]
+        if typos:
+            for typo in typos:
+                print(f"error: {typo}", file=sys.stderr)
+            return None, 2
         settings = settings_for_bag(args.bag, {"left": args.left_topic, "right": args.right_topic},
                                     args.profile, [Path(p) for p in args.params])
     except (ReplayError, ValueError, OSError) as exc:

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import lru_cache
 from typing import Mapping
 
 from firmware_bridge.params import ParamSpec, defaults
@@ -45,6 +46,26 @@ class RelayConfig:
             raise ValueError(f"workspace_radius must be positive, not {self.workspace_radius!r}")
         for address in self.allowed_senders:
             _check_ipv4(address)
+
+
+def within_workspace(position, radius: float) -> bool:
+    """Whether a finite position (m; tracker or operator frame, a rotation apart, so the
+    distance is the same) lies within ``radius`` of the origin: the relay's plausibility
+    bound, which the replay applies to a bag's poses too."""
+    return math.hypot(*position) <= radius
+
+
+@lru_cache(maxsize=1)
+def configured_workspace_radius() -> float:
+    """The relay's workspace_radius as config/mocap.yaml sets it (the declared default if
+    the file does not): the bound a replay applies to the poses of a bag."""
+    from morphoarms_ros.config import ConfigError, load_node_params
+
+    try:
+        value = load_node_params("mocap.yaml", "mocap_relay_node").get("workspace_radius")
+    except ConfigError:
+        value = None
+    return float(value) if value is not None else RelayConfig.workspace_radius
 
 
 def _check_ipv4(address: str) -> None:
@@ -196,7 +217,7 @@ class MocapRelay:
         if not obj.finite:
             self.counters.non_finite += 1
             return None
-        if math.hypot(*obj.translation) > self.config.workspace_radius:
+        if not within_workspace(obj.translation, self.config.workspace_radius):
             self.counters.out_of_workspace += 1
             return None
         frame = self.config.frame

@@ -36,6 +36,7 @@ from morphoarms_ros.gait import GaitConfig, GaitEngine
 from morphoarms_ros.gait.engine import GaitLoop, GaitOutputs, stamp_parts, timer_period_ns
 from morphoarms_ros.gait.primitives import MANIPULATOR_LIMB
 from morphoarms_ros.gestures import STATE_PERIOD, GestureConfig, GestureStage
+from morphoarms_ros.mocap.relay import configured_workspace_radius, within_workspace
 from morphoarms_ros.session.bags import BagError, SessionBag
 from morphoarms_ros.session.from_topics import ReportBuilder, yaw_of
 from morphoarms_ros.session.picture import SessionTrace
@@ -208,11 +209,15 @@ def check_hand_topics(bag: SessionBag, hand_topics: Mapping[str, str],
 def hand_samples(bag: SessionBag, hand_topics: Mapping[str, str],
                  on_bad: Callable[[str], None] | None = None,
                  recorder: "CoreRecorder | None" = None,
-                 window=None) -> Iterator[HandSample]:
+                 window=None, workspace_radius: float | None = None,
+                 out_of_workspace: dict[str, int] | None = None) -> Iterator[HandSample]:
     """The hand poses in log-time order. A message that does not decode is reported through
     ``on_bad`` and replayed as an invalid sample (as a garbled tracker frame would be).
     ``window`` (a morphoarms_ros.session.clock.Span) keeps only the poses inside it, timed
-    from its start (--longest-span of a bag whose clock jumps)."""
+    from its start (--longest-span of a bag whose clock jumps). A finite pose farther than
+    ``workspace_radius`` from the origin (the relay's bound: 1e300 is no hand) is replayed
+    as an invalid sample, as one that does not decode, and counted in
+    ``out_of_workspace``."""
     by_topic = {topic: hand for hand, topic in hand_topics.items()}
     start = bag.info.start_ns if window is None else window.start_ns
     for message in bag.messages(by_topic):
@@ -236,6 +241,12 @@ def hand_samples(bag: SessionBag, hand_topics: Mapping[str, str],
                 yield HandSample(hand, log_ns, message.log_time_ns, None)
                 continue
         stamp, position = decoded
+        if (workspace_radius is not None and all(math.isfinite(v) for v in position)
+                and not within_workspace(position, workspace_radius)):
+            if out_of_workspace is not None:
+                out_of_workspace[hand] = out_of_workspace.get(hand, 0) + 1
+            yield HandSample(hand, log_ns, message.log_time_ns, None)
+            continue
         yield HandSample(hand, log_ns, stamp, position)
 
 
@@ -322,10 +333,16 @@ class CoreReplayResult:
     bad_messages: list[str]
     #: per hand: the recogniser's counters (valid, invalid, out of order, losses ...)
     hand_counters: dict[str, dict[str, int]] = field(default_factory=dict)
+    #: per hand: finite poses beyond the relay's workspace_radius, replayed as invalid
+    out_of_workspace: dict[str, int] = field(default_factory=dict)
 
     def warnings(self) -> list[str]:
         """What a person should know about the input: nothing is dropped silently."""
         out = []
+        for hand, n in sorted(self.out_of_workspace.items()):
+            out.append(f"{hand} hand: {n} pose(s) farther from the origin than the relay's "
+                       f"workspace_radius ({configured_workspace_radius():g} m) were rejected "
+                       "and replayed as invalid samples")
         if self.bad_messages:
             out.append(f"{len(self.bad_messages)} hand pose message(s) did not decode and were "
                        f"replayed as invalid samples; first: {self.bad_messages[0]}")
@@ -573,6 +590,7 @@ def replay_core(bag_path: str | Path, settings: ReplaySettings | None = None,
 
     settings = settings or settings_for_bag(bag_path)
     bad: list[str] = []
+    absurd: dict[str, int] = {}
     with SessionBag(bag_path) as bag:
         check_hand_topics(bag, settings.hand_topics, settings.required_hands)
         window = check_clock(bag, settings.hand_topics.values(), longest_span)
@@ -587,7 +605,7 @@ def replay_core(bag_path: str | Path, settings: ReplaySettings | None = None,
         end_ns = 0
         try:
             for sample in hand_samples(bag, settings.hand_topics, bad.append, recorder,
-                                       window):
+                                       window, configured_workspace_radius(), absurd):
                 pipeline.pose(sample)
                 end_ns = sample.log_ns
                 count += 1
@@ -609,4 +627,4 @@ def replay_core(bag_path: str | Path, settings: ReplaySettings | None = None,
     counters = {hand: asdict(pipeline.gesture.recognizer.counters(hand))
                 for hand in settings.hand_topics}
     return CoreReplayResult(report, pipeline.trace or SessionTrace(), pipeline.serial_bytes,
-                            pipeline.goals_rejected, bad, counters)
+                            pipeline.goals_rejected, bad, counters, absurd)

@@ -385,12 +385,23 @@ def replay_lockstep(bag_path: str | Path, settings: ReplaySettings,
 
 
 def _deliverable(bag: SessionBag, message, invalid):
-    """The bag's bytes unchanged, or for a message that does not decode ``invalid`` (NaN
-    position) stamped with the message's log time (core mode: an invalid sample then)."""
+    """The bag's bytes unchanged, or for a message that does not decode, or whose finite
+    position lies beyond the relay's workspace_radius, ``invalid`` (NaN position) stamped
+    with the message's log time (core mode: an invalid sample then)."""
+    import math
+
+    from morphoarms_ros.mocap.relay import configured_workspace_radius, within_workspace
     from morphoarms_ros.session.bags import BagError
     from morphoarms_ros.session.core_replay import decode_pose_fast
 
-    if decode_pose_fast(message.raw) is not None:
+    decoded = decode_pose_fast(message.raw)
+    if decoded is not None:
+        position = decoded[1]
+        if all(math.isfinite(v) for v in position) and \
+                not within_workspace(position, configured_workspace_radius()):
+            invalid.header.stamp.sec, invalid.header.stamp.nanosec = divmod(
+                message.log_time_ns, 10**9)
+            return invalid
         return message.raw
     try:
         bag.decode(message)
