@@ -66,8 +66,17 @@ class Transport:
             port.baudrate = self.baud
             port.timeout = self.timeout
             port.write_timeout = self.write_timeout
+            if "://" not in self.url:
+                # A lock (flock) on the device: a second bridge on the same port is refused
+                # instead of fighting over it.
+                port.exclusive = True
             port.open()
         except (serial.SerialException, OSError, ValueError) as exc:
+            if "exclusively lock" in str(exc):
+                from firmware_bridge.ports import held_sentence
+
+                raise TransportError(f"cannot open {self.url}: "
+                                     f"{held_sentence(self.url)}") from exc
             raise TransportError(f"cannot open {self.url}: {exc}") from exc
         # The MorphoGear host holds RTS and DTR low; a pty or loop:// may not have them.
         for line in ("rts", "dtr"):

@@ -134,10 +134,19 @@ def check_discovery_scope(env) -> Check:
 
 
 def check_serial(port: str, explicit: bool) -> Check:
+    from firmware_bridge.ports import port_problem
+
     name = f"serial device {port}"
-    if port.startswith(("loop://", "socket://", "rfc2217://", "spy://")):
+    problem = port_problem(port)
+    if "://" in port and problem is None:
         return Check(name, True, "a pyserial URL, no device permissions involved")
     path = Path(port)
+    if problem and os.path.lexists(port) and "permission" not in problem:
+        # a regular file, a folder, an unknown URL scheme: never a usable port
+        return Check(name, False, problem, "pass --port with the path `ls /dev/serial/by-id/` "
+                                           "shows")
+    if "://" in port or not port.strip():
+        return Check(name, False, problem, "pass --port with a device path or a pyserial URL")
     if not path.exists():
         return Check(name, False, "not present",
                      "plug in the STM32's USB-serial adapter, or pass --port with the path "
@@ -183,7 +192,8 @@ def run(args) -> int:
     checks = [check_rclpy(), check_interfaces(), check_config(), check_discovery_scope(os.environ)]
     if checks[0].ok:
         checks.append(check_discovery(args.timeout))
-    checks.append(check_serial(args.port or configured_port(), explicit=bool(args.port)))
+    explicit = args.port is not None          # an empty --port is checked, and fails
+    checks.append(check_serial(args.port if explicit else configured_port(), explicit=explicit))
     failed = 0
     for check in checks:
         label = "ok" if check.ok else ("warn" if check.warning else "FAIL")

@@ -35,16 +35,14 @@ def register(subparsers) -> None:
 
 
 def check_port(port: str) -> None:
-    """A device path must exist (a pyserial URL such as loop:// is left to the bridge)."""
-    import os
+    """A device that exists and may be opened, or a pyserial URL of a known scheme
+    (firmware_bridge.ports.port_problem); a regular file, a folder, bogus://x or an
+    empty name is refused before anything starts."""
+    from firmware_bridge.ports import port_problem
 
-    if "://" in port:
-        return
-    if not os.path.exists(port):
-        raise ValueError(f"serial_bridge_node cannot start: the serial port {port} does not exist")
-    if not os.access(port, os.R_OK | os.W_OK):
-        raise ValueError(f"serial_bridge_node cannot start: no permission to open {port} "
-                         f"(add yourself to the dialout group)")
+    problem = port_problem(port)
+    if problem:
+        raise ValueError(f"serial_bridge_node cannot start: {problem}")
 
 
 def physics_available() -> bool:
@@ -84,7 +82,7 @@ def run(args: argparse.Namespace) -> int:
                           port=args.port, station=args.station,
                           sim_link=str(run_dir / "ttyMORPHO") if run_dir else None)
         try:
-            if args.port:
+            if args.port is not None:     # an empty --port is an error, not the default
                 check_port(args.port)
             launches = plan(options)
             for launch in launches:
