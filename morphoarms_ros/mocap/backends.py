@@ -218,6 +218,8 @@ class MotioncaptureLink:
         self._thread: threading.Thread | None = None
         self._state = LinkState(False, f"{source}: not started")
         self.frames = 0
+        #: unexpected exceptions of the reading thread (each ends that worker; it restarts)
+        self.faults = 0
 
     @property
     def state(self) -> LinkState:
@@ -253,7 +255,12 @@ class MotioncaptureLink:
         where = f"{self.source}" + (f" at {target}" if target else "")
         while not self._stop.is_set():
             attempts += 1
-            connected, reason = self._session(where, attempts, connects)
+            try:
+                connected, reason = self._session(where, attempts, connects)
+            except Exception as exc:  # noqa: BLE001 - the link thread must outlive any bug
+                self.faults += 1
+                self._kill()
+                connected, reason = False, f"unexpected error {type(exc).__name__}: {exc}"
             if self._stop.is_set():
                 break
             if connected:

@@ -29,8 +29,10 @@ def parse_json_lines(data: bytes) -> list[TrackerFrame]:
         try:
             record = json.loads(line)
             frames.append(_json_record(record))
-        except (ValueError, TypeError, KeyError) as exc:
+        except (ValueError, TypeError, KeyError, OverflowError) as exc:
             raise MalformedDatagram("malformed", f"JSON line {number}: {exc}") from None
+        except RecursionError:
+            raise MalformedDatagram("malformed", f"JSON line {number}: nested too deeply") from None
     return frames
 
 
@@ -46,13 +48,16 @@ def _json_record(record: Mapping) -> TrackerFrame:
         raise ValueError(f"units must be m or mm, not {units!r}")
     translation = _numbers(record["translation"], 3, "translation")
     frame = record.get("frame")
-    if frame is not None and (not isinstance(frame, int) or isinstance(frame, bool) or frame < 0):
-        raise ValueError("frame must be a non-negative integer")
+    if frame is not None and (not isinstance(frame, int) or isinstance(frame, bool) or frame < 0
+                              or frame >= 2 ** 63):
+        raise ValueError("frame must be a non-negative integer below 2^63")
     orientation: Quat | None = None
     occluded = False
     if "quaternion" in record:
         x, y, z, w = _numbers(record["quaternion"], 4, "quaternion")
-        norm = math.sqrt(x * x + y * y + z * z + w * w)
+        norm = math.hypot(x, y, z, w)   # no overflow: 1e308 components still normalise
+        if not math.isfinite(norm):
+            raise ValueError("quaternion must be finite")
         if norm == 0.0:
             occluded = True
         else:

@@ -30,6 +30,7 @@ from morphoarms_ros.mocap.samples import TrackerFrame
 from morphoarms_ros.node_runtime import run_node
 from morphoarms_ros.nodes.diagnostics import diagnostic_array
 from morphoarms_ros.ros_params import declare_parameters, on_parameters_changed
+from morphoarms_ros.thread_faults import ThreadFaults
 
 _RECV_BUFFER = 65536
 _SOCKET_BUFFER = 1 << 20
@@ -74,6 +75,8 @@ class MocapRelayNode(Node):
             self._close_sockets()
             raise
         on_parameters_changed(self, self._apply)
+        #: unexpected exceptions of the receive and tracker threads, in /diagnostics
+        self.faults = ThreadFaults("mocap_relay_node", self.get_logger().error)
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._receive_loop, name="mocap_rx", daemon=True)
         self._thread.start()
@@ -93,7 +96,9 @@ class MocapRelayNode(Node):
 
     def _start_link(self, params: dict) -> None:
         self._link = MotioncaptureLink(
-            self.source, backend_options(self.source, params), self._on_frame, self._on_link_state,
+            self.source, backend_options(self.source, params),
+            lambda frame: self.faults.guard("tracker frame", self._on_frame, frame),
+            self._on_link_state,
             connect_timeout=params["motioncapture.connect_timeout"],
             retry_min=params["motioncapture.retry_min"], retry_max=params["motioncapture.retry_max"])
         self._link.start()
@@ -143,8 +148,14 @@ class MocapRelayNode(Node):
         return None
 
     def _receive_loop(self) -> None:
+        """Every datagram is one guarded unit of work: whatever one does, the thread goes
+        on with the next (ThreadFaults counts it, /diagnostics reports it)."""
         while not self._stop.is_set():
-            for key, _ in self._selector.select(timeout=0.1):
+            ready = self.faults.guard("receive", self._selector.select, 0.1)
+            if ready is None:
+                self._stop.wait(0.01)   # a broken selector: do not spin while it is counted
+                continue
+            for key, _ in ready:
                 sock: socket.socket = key.fileobj  # type: ignore[assignment]
                 while True:
                     try:
@@ -155,11 +166,14 @@ class MocapRelayNode(Node):
                         if self._stop.is_set():
                             return
                         break
-                    now = self.get_clock().now().nanoseconds * 1e-9
-                    with self._lock:
-                        poses = self._relay.handle(data, address, now, json_format=key.data)
-                    for pose in poses:
-                        self._publish(pose)
+                    self.faults.guard("receive", self._datagram, data, address, key.data)
+
+    def _datagram(self, data: bytes, address: str, json_format: bool) -> None:
+        now = self.get_clock().now().nanoseconds * 1e-9
+        with self._lock:
+            poses = self._relay.handle(data, address, now, json_format=json_format)
+        for pose in poses:
+            self._publish(pose)
 
     def _publish(self, pose: HandPose) -> None:
         msg = PoseStamped()
@@ -196,7 +210,13 @@ class MocapRelayNode(Node):
         if self._link is not None:
             values["tracker"] = link.message if link else f"{self.source}: connecting"
             values["tracker_connects"] = link.connects if link else 0
-        if self._link is not None and not (link and link.connected):
+        values.update(self.faults.values())
+        new_faults = self.faults.new_since_report()
+        if new_faults:
+            level, message = (DiagnosticStatus.ERROR,
+                              f"{new_faults} unexpected error(s) in its threads since the last "
+                              f"report (still serving): {self.faults.last}")
+        elif self._link is not None and not (link and link.connected):
             level, message = DiagnosticStatus.ERROR, values["tracker"]
         elif silent:
             level, message = DiagnosticStatus.WARN, f"no recent pose: {', '.join(silent)}"

@@ -30,6 +30,7 @@ from firmware_bridge.transport import Backoff, Transport, TransportError
 from morphoarms_msgs.msg import BridgeStatus
 from morphoarms_ros import topics
 from morphoarms_ros.node_runtime import run_node
+from morphoarms_ros.thread_faults import ThreadFaults
 from morphoarms_ros.nodes.diagnostics import diagnostic_array
 from morphoarms_ros.ros_params import declare_parameters
 
@@ -71,6 +72,8 @@ class SerialBridgeNode(Node):
         self.create_timer(1.0, self._publish_status)
         self._sim_time = bool(self.get_parameter("use_sim_time").value)
         self._next_attempt = 0.0
+        #: unexpected exceptions of the I/O turns (its thread, or its timer), in /diagnostics
+        self.faults = ThreadFaults("serial_bridge_node", self.get_logger().error)
         self._thread = threading.Thread(target=self._io_loop, name="serial-bridge-io", daemon=True)
         if self._sim_time:
             self.create_timer(1.0 / self.config["write_rate"], self._timer_turn)
@@ -155,8 +158,14 @@ class SerialBridgeNode(Node):
             "profile", "frames_sent", "frames_acknowledged", "replies_missing", "checksum_errors",
             "bytes_discarded", "reconnects", "goals_rejected", "last_round_trip")}
         values.update(extra)
+        values.update(self.faults.values())
         message = state + (f" ({self._last_error})" if self._last_error and
                            msg.link_state == BridgeStatus.DISCONNECTED else "")
+        new_faults = self.faults.new_since_report()
+        if new_faults:
+            level = DiagnosticStatus.ERROR
+            message += (f"; {new_faults} unexpected error(s) in the I/O turns since the last "
+                        f"report (still serving): {self.faults.last}")
         self._diagnostics.publish(diagnostic_array(msg.header.stamp, "serial_bridge_node: link",
                                                    level, message, msg.port, values))
 
@@ -205,8 +214,7 @@ class SerialBridgeNode(Node):
         except Exception as exc:  # noqa: BLE001 - the link must outlive any one bug
             if self._stop.is_set() or not self.context.ok():
                 return False
-            self.get_logger().error(f"I/O turn: {type(exc).__name__}: {exc}",
-                                    throttle_duration_sec=1.0)
+            self.faults.record("serial I/O", exc)   # counted, in /diagnostics; goes on
             if not self._sim_time:
                 self._stop.wait(0.05)
         return True
