@@ -50,11 +50,32 @@ def test_a_full_disk_stops_the_recording_at_once_in_one_sentence(tmp_path):
     err = run.stderr.strip().splitlines()
     assert len(err) == 1 and "Traceback" not in run.stderr, run.stderr
     assert "file size limit is reached" in err[0] and "cut short" in err[0]
-    # it noticed within a couple of chunks of the limit, not at the end of the run
+    # it noticed within a chunk of the limit, not at the end of the run
     failed_at = int(run.stdout.split()[-1])
-    assert failed_at < limit // 1000 + 2 * 2 ** 20 // 1000
+    assert failed_at < limit // 1000 + 2 ** 20 // 1000
     assert (out / RECORDING_MARKER).exists()
     assert "never finished" in cut_short(out)
+
+
+def test_the_writer_flushes_once_a_second_so_a_full_disk_shows_at_once(tmp_path, monkeypatch):
+    import errno
+
+    out = tmp_path / "bag"
+    writer = BagWriter(out, "mcap")
+    writer.add_topic("/hand/left/pose", "geometry_msgs/msg/PoseStamped")
+    writer.write("/hand/left/pose", 1, bytes(100))
+    handle = writer._writer.storage.bio
+
+    def full(*args):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(handle, "flush", full, raising=False)
+    writer._flushed_at = 0.0                       # a second has passed
+    from morphoarms_ros.session.bags import BagError
+
+    with pytest.raises(BagError) as caught:        # far below the 1 MiB chunk
+        writer.write("/hand/left/pose", 2, bytes(100))
+    assert "the disk is full" in str(caught.value) and "after 1 messages" in str(caught.value)
 
 
 def test_a_complete_bag_is_not_marked(tmp_path):

@@ -75,7 +75,9 @@ def run(args) -> int:
         try:
             source, metrics = session_metrics(bag, args.replay, args.longest_span)
         except (BagError, ReplayError, ValueError) as exc:
-            print(f"{bag}: error: {exc}", file=sys.stderr)
+            partial = cut_short(bag)
+            print(f"{bag}: error: {exc}" + (f"; {partial}" if partial else ""),
+                  file=sys.stderr)
             failed += 1
             continue
         print(f"{bag} ({source}): {format_metrics(metrics)}")

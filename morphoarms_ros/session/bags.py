@@ -424,6 +424,7 @@ class BagWriter:
     _connections: dict[str, Any] = field(default_factory=dict)
     _failed: str = ""
     written: int = 0
+    _flushed_at: float = 0.0
 
     def __post_init__(self):
         from rosbags.rosbag2 import StoragePlugin, Writer
@@ -468,6 +469,7 @@ class BagWriter:
             raise BagError(f"the bag {self.path} is closed; nothing more can be written")
         try:
             self._writer.write(self._connections[topic], int(log_time_ns), raw)
+            self._flush_now_and_then()
         except OSError as exc:
             from morphoarms_ros.outputs import why_not_written
 
@@ -477,6 +479,27 @@ class BagWriter:
                            f"recording stopped after {self.written} messages and the bag "
                            "is marked as cut short") from None
         self.written += 1
+
+    #: At most this long (wall time) between flushes to the file: a full disk is noticed
+    #: within a second, and a killed recorder loses at most that much.
+    FLUSH_PERIOD = 1.0
+
+    def _flush_now_and_then(self) -> None:
+        """The mcap writer keeps up to 1 MiB in memory before it writes a chunk; close the
+        chunk and flush the file once a second, so that a failing disk raises here."""
+        import time
+
+        now = time.monotonic()
+        if now - self._flushed_at < self.FLUSH_PERIOD:
+            return
+        self._flushed_at = now
+        storage = getattr(self._writer, "storage", None)
+        chunk = getattr(storage, "chunk", None)
+        if chunk is not None and hasattr(storage, "close_chunk") and chunk.bio.tell():
+            storage.close_chunk()
+        handle = getattr(storage, "bio", None)
+        if handle is not None and hasattr(handle, "flush"):
+            handle.flush()
 
     def write_message(self, topic: str, log_time_ns: int, message: Any) -> None:
         conn = self._connections[topic]
