@@ -232,3 +232,23 @@ def test_params_file_typos_are_reported(tmp_path, capsys):
     assert morphoarms(["replay", str(DEMO_BAG), "--params", str(bad), "--quiet"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 2 and all(line.startswith("error: --params") for line in err)
+
+
+# ------------------------------------------------------------------ empty names
+@pytest.mark.parametrize("argv", [
+    ["replay", str(DEMO_BAG), "--json", ""], ["replay", str(DEMO_BAG), "--picture", ""],
+    ["replay", str(DEMO_BAG), "--serial", ""], ["replay", str(DEMO_BAG), "--record", " "],
+    ["metrics", str(DEMO_BAG), "--json", ""], ["description", "-o", ""],
+    ["study", "score", "answers.csv", "--json", ""], ["study", "report", ".", "--out", ""]])
+def test_an_empty_path_is_an_error_not_a_default(argv, capsys):
+    with pytest.raises(SystemExit) as caught:
+        morphoarms(argv)
+    assert caught.value.code == 2
+    assert "is empty" in capsys.readouterr().err
+
+
+def test_an_empty_port_is_an_error_not_the_default(capsys):
+    assert morphoarms(["up", "--port", ""]) == 2
+    assert "the serial port is empty" in _error_line(capsys)
+    assert morphoarms(["doctor", "--port", "", "--timeout", "0.1"]) == 1
+    assert "the serial port is empty" in capsys.readouterr().out

@@ -19,9 +19,15 @@ def register(subparsers) -> None:
                         help="urdf (ROS tools, RViz) or mjcf (MuJoCo)")
     parser.add_argument("--scene", choices=sorted(SCENES), default=None,
                         help="the task scene (MJCF only)")
-    parser.add_argument("--output", "-o", metavar="FILE", default=None,
+    parser.add_argument("--output", "-o", metavar="FILE", default=None, type=_nonempty,
                         help="write to FILE (must not exist) instead of stdout")
     parser.set_defaults(func=run)
+
+
+def _nonempty(text: str) -> str:
+    from morphoarms_ros.commands._arguments import nonempty
+
+    return nonempty()(text)
 
 
 def run(args: argparse.Namespace) -> int:

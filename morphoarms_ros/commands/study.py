@@ -36,7 +36,7 @@ def register(subparsers) -> None:
                                        "and the inconsistency flags.")
     score.add_argument("answers", metavar="ANSWERS.csv", type=Path,
                        help="the questionnaire answers (the answers.csv of study init)")
-    score.add_argument("--json", metavar="OUT", type=Path, default=None,
+    score.add_argument("--json", metavar="OUT", type=_path, default=None,
                        help="write the scores as JSON")
     score.add_argument("--force", action="store_true", help="overwrite an existing --json file")
     _common(score)
@@ -49,13 +49,20 @@ def register(subparsers) -> None:
                                         "report.md, CSV and JSON files and three figures.")
     report.add_argument("folder", metavar="DIR", type=Path,
                         help="a study folder (participants.csv, answers.csv, sessions/)")
-    report.add_argument("--out", metavar="OUT", type=Path, default=None,
+    report.add_argument("--out", metavar="OUT", type=_path, default=None,
                         help="report folder (default DIR/report): new, empty, or one this "
                              "command wrote before (it is rewritten)")
     report.add_argument("--replay", action="store_true",
                         help="always replay the hand poses, even if a bag recorded /gait_status")
     _common(report)
     report.set_defaults(func=run_report)
+
+
+def _path(text: str) -> Path:
+    """An argparse type: a path that is not empty ("" is a mistake, not the current folder)."""
+    from morphoarms_ros.commands._arguments import nonempty
+
+    return Path(nonempty()(text))
 
 
 def _common(parser) -> None:
