@@ -222,3 +222,33 @@ def test_an_output_that_is_an_input_is_refused_even_with_force(tmp_path, capsys)
         err = capsys.readouterr().err.strip()
         assert len(err.splitlines()) == 1 and "is the answers file" in err
     assert answers.read_text() == before
+
+
+def test_a_symlink_in_a_report_folder_is_never_written_through(tmp_path):
+    users = tmp_path / "precious.md"
+    users.write_text("the user's file\n")
+    target = tmp_path / "report"
+    with output_folder(target, "--out") as building:
+        (building / "report.md").write_text("run 1\n")
+    (target / "report.md").unlink()
+    (target / "report.md").symlink_to(users)        # planted in the suite's own folder
+    with output_folder(target, "--out") as building:
+        (building / "report.md").write_text("run 2\n")
+    assert users.read_text() == "the user's file\n"
+    assert not (target / "report.md").is_symlink()
+    assert (target / "report.md").read_text() == "run 2\n"
+
+
+def test_replay_json_through_a_symlink_in_a_marked_folder_needs_force(tmp_path, capsys):
+    users = tmp_path / "users.json"
+    users.write_text("{}\n")
+    made = tmp_path / "out"
+    made.mkdir()
+    (made / MARKER).write_text("")
+    (made / "r.json").symlink_to(users)
+    bag = REPO / "data" / "demo_session" / "bag"
+    assert morphoarms(["replay", str(bag), "--json", str(made / "r.json"), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"error: --json {made / 'r.json'} is a symlink to {users}; choose another "
+                   f"path, or pass --force to write to {users} through it"]
+    assert users.read_text() == "{}\n"
