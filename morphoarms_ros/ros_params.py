@@ -78,7 +78,16 @@ def on_parameters_changed(node: Node, apply: Callable[[dict[str, Any]], str | No
             except ParameterError as exc:
                 reason = str(exc)
                 break
-        reason = reason or apply(values)
+            except Exception as exc:  # noqa: BLE001 - a value no check foresaw: refuse it
+                reason = f"{p.name}: {type(exc).__name__}: {exc}"
+                break
+        if reason is None:
+            try:
+                reason = apply(values)
+            except Exception as exc:  # noqa: BLE001 - the node must outlive any one change
+                node.get_logger().error(f"applying {sorted(values)} failed unexpectedly: "
+                                        f"{type(exc).__name__}: {exc}")
+                reason = f"unexpected error applying it: {type(exc).__name__}: {exc}"
         if reason:
             node.get_logger().warning(f"parameter change refused: {reason}")
         return SetParametersResult(successful=reason is None, reason=reason or "")

@@ -206,3 +206,50 @@ def test_fuzzed_serial_bytes_never_escape_the_bridge_core(chunks, profile):
         t += 0.005
     assert core.stats.frames_acknowledged > acknowledged
     assert all(math.isfinite(v) for v in core.joint_positions.values())
+
+
+# ------------------------------------------------------------------ parameter sets
+@pytest.mark.ros
+def test_fuzzed_parameter_sets_leave_the_relay_serving(ros_context):
+    from rcl_interfaces.msg import SetParametersResult  # noqa: F401
+
+    from morphoarms_ros.mocap.relay import RELAY_PARAMETERS
+    from morphoarms_ros.nodes.mocap_relay_node import MocapRelayNode
+
+    relay = MocapRelayNode(context=ros_context, parameter_overrides=[
+        Parameter("port", value=0), Parameter("json_port", value=-1)])
+    listener = rclpy.create_node("param_fuzz_listener", context=ros_context)
+    poses: list[PoseStamped] = []
+    listener.create_subscription(PoseStamped, topics.HAND_POSE["left"], poses.append,
+                                 qos_profile_sensor_data)
+    rng = random.Random(21)
+    values = [0, -1, 1, 10 ** 9, -(10 ** 9), 0.0, -1.5, 1e300, float("nan"), float("inf"),
+              "", "x", "left_glove", "1,2", True, False, [1, 2], ["a"], [0.5]]
+    names = [spec.name for spec in RELAY_PARAMETERS
+             if spec.name not in ("port", "json_port", "interface", "source")]
+    out = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        with spinning(ros_context, relay, listener):
+            for _ in range(300):
+                name = rng.choice(names)
+                value = rng.choice(values)
+                try:
+                    relay.set_parameters([Parameter(name, value=value)])
+                except Exception as exc:  # rclpy refuses a type change before the node sees it
+                    assert "InvalidParameterTypeException" in type(exc).__name__ or \
+                        "Parameter" in type(exc).__name__, exc
+            # whatever was accepted, put the hands' names back and check it still relays
+            relay.set_parameters([Parameter("left_object", value="left_glove"),
+                                  Parameter("right_object", value="right_glove"),
+                                  Parameter("allowed_senders", value=""),
+                                  Parameter("workspace_radius", value=10.0),
+                                  Parameter("max_datagram_bytes", value=2048),
+                                  Parameter("axis_map", value="x,y,z")])
+            assert wait_for(lambda: relay.pose_publisher("left").get_subscription_count() > 0)
+            assert wait_for(lambda: out.sendto(GOOD_VICON, ("127.0.0.1", relay.vicon_port))
+                            and bool(poses), timeout=10)
+            assert relay._thread.is_alive()
+    finally:
+        out.close()
+        relay.destroy_node()
+        listener.destroy_node()
