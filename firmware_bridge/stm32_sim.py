@@ -12,6 +12,7 @@ import math
 import os
 import random
 import select
+import sys
 import struct
 import threading
 import time
@@ -334,6 +335,11 @@ class PtySimulator:
         self._back_at: float | None = None
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
+        from morphoarms_ros.thread_faults import ThreadFaults
+
+        #: unexpected exceptions of the simulator's turns (it goes on answering)
+        self.faults = ThreadFaults("stm32-sim", lambda text: print(text, file=sys.stderr,
+                                                                   flush=True))
         self._open()
 
     @property
@@ -431,8 +437,14 @@ class PtySimulator:
         return self
 
     def _run(self) -> None:
+        """Every turn is guarded: bytes the simulator did not expect are counted
+        (``self.faults``) and it goes on answering; a simulator that keeps failing ends its
+        process with status 70 (morphoarms_ros.thread_faults)."""
         while not self._stop.is_set():
-            self.poll()
+            before = self.faults.count
+            self.faults.guard("stm32-sim", self.poll)
+            if self.faults.count != before:
+                self._stop.wait(0.001)   # a failing turn: do not spin while it is counted
 
     def stop(self) -> None:
         self._stop.set()

@@ -253,3 +253,71 @@ def test_fuzzed_parameter_sets_leave_the_relay_serving(ros_context):
         out.close()
         relay.destroy_node()
         listener.destroy_node()
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.lists(st.binary(max_size=120), max_size=8), st.sampled_from(["morphogear", "ticks"]))
+def test_fuzzed_host_bytes_never_escape_the_stm32_simulator(chunks, profile):
+    sim = Stm32Sim(profile, SimConfig(speed_scale=50))
+    t = 0.0
+    for chunk in chunks:
+        sim.receive(chunk, t)
+        sim.output(t)
+        t += 0.01
+    # still doing its job: a bridge starting up against it gets its frames acknowledged
+    core = BridgeCore(profile, BridgeConfig.from_params({"morphogear.startup_delay": 0.0}))
+    core.set_goals(stance_pose(), t)
+    for frame in core.startup(t):
+        sim.receive(frame, t)
+    for _ in range(300):
+        out = core.step(t, sim.output(t))
+        if out:
+            sim.receive(out, t)
+        t += 0.005
+    assert core.stats.frames_acknowledged > 0
+
+
+def test_the_pty_simulator_serves_on_after_an_unexpected_error(monkeypatch):
+    import os
+    import select as select_module
+
+    from firmware_bridge.stm32_sim import PtySimulator
+
+    sim = Stm32Sim("morphogear", SimConfig(speed_scale=50))
+    real_receive = sim.receive
+    calls = {"n": 0}
+
+    def buggy(data, now):
+        calls["n"] += 1
+        if calls["n"] == 1:
+            raise RuntimeError("a bug no test foresaw")
+        return real_receive(data, now)
+
+    monkeypatch.setattr(sim, "receive", buggy)
+    with PtySimulator(sim) as runner:
+        fd = os.open(runner.device, os.O_RDWR | os.O_NOCTTY)
+        try:
+            import tty
+            tty.setraw(fd)
+            core = BridgeCore("morphogear", BridgeConfig.from_params(
+                {"morphogear.startup_delay": 0.0}))
+            core.set_goals(stance_pose(), 0.0)
+            os.write(fd, b"\xff\xff\x02\x06\xf7")          # eaten by the bug
+            assert wait_for(lambda: runner.faults.count == 1)
+            import time as time_module
+            start = time_module.monotonic()
+            acknowledged = False
+            for frame in core.startup(0.0):
+                os.write(fd, frame)
+            while time_module.monotonic() - start < 20 and not acknowledged:
+                now = time_module.monotonic() - start
+                ready, _, _ = select_module.select([fd], [], [], 0.01)
+                reply = os.read(fd, 4096) if ready else b""
+                out = core.step(now, reply)
+                if out:
+                    os.write(fd, out)
+                acknowledged = core.stats.frames_acknowledged > 0
+            assert acknowledged
+            assert runner._thread.is_alive()
+        finally:
+            os.close(fd)
