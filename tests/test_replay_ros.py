@@ -143,7 +143,7 @@ def test_record_command_writes_a_bag_and_closes_it_on_ctrl_c(tmp_path, ros_conte
         # Every sample acknowledged by the recorder's reader before it is asked to stop.
         assert pose_pub.wait_for_all_acked(Duration(seconds=30))
         assert cmd_pub.wait_for_all_acked(Duration(seconds=30))
-        time.sleep(0.5)
+        # no sleep: the recorder takes every delivered sample before it closes the bag
         proc.send_signal(signal.SIGINT)
         output, _ = proc.communicate(timeout=15)
     node.destroy_node()

@@ -31,6 +31,20 @@ def register(subparsers) -> None:
     parser.set_defaults(func=run)
 
 
+def _drain(executor, recorder, limit: int = 10000, quiet_turns: int = 3) -> None:
+    """Take what DDS has already delivered before the bag is closed: spin until
+    ``quiet_turns`` turns in a row record nothing more (a turn may run a timer instead),
+    so messages acknowledged to their publishers are in the bag."""
+    last, quiet = recorder.recorded(), 0
+    for _ in range(limit):
+        executor.spin_once(timeout_sec=0.05)
+        count = recorder.recorded()
+        quiet = quiet + 1 if count == last else 0
+        last = count
+        if quiet >= quiet_turns:
+            return
+
+
 def run(args) -> int:
     from morphoarms_ros.session.recorder import ros2_bag_record_line
 
@@ -68,6 +82,7 @@ def run(args) -> int:
             deadline = time.monotonic() + args.duration if args.duration else None
             while stop.requested is None and (deadline is None or time.monotonic() < deadline):
                 executor.spin_once(timeout_sec=POLL_PERIOD)
+            _drain(executor, recorder)
         except ExternalShutdownException:
             pass
         except BagError as exc:
