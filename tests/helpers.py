@@ -15,9 +15,16 @@ REPO = Path(__file__).resolve().parent.parent
 VENV_BIN = Path(sys.executable).parent
 
 
+#: Every wait_for deadline is multiplied by this (MORPHOARMS_TEST_SLACK, default 3): a
+#: deadline only bounds how long an event may take, so a passing test is not slowed, and a
+#: loaded machine (load average 10 on two cores) does not turn "later" into "never".
+SLACK = max(1.0, float(os.environ.get("MORPHOARMS_TEST_SLACK", "3")))
+
+
 def wait_for(predicate: Callable[[], bool], timeout: float = 10.0, interval: float = 0.02) -> bool:
-    """Poll ``predicate`` until it is true or ``timeout`` seconds pass; returns its last value."""
-    deadline = time.monotonic() + timeout
+    """Poll ``predicate`` until it is true or ``timeout`` x SLACK seconds pass; returns its
+    last value. Tests wait for events with this, never for a fixed time."""
+    deadline = time.monotonic() + timeout * SLACK
     while time.monotonic() < deadline:
         if predicate():
             return True
