@@ -211,8 +211,6 @@ def test_fuzzed_serial_bytes_never_escape_the_bridge_core(chunks, profile):
 # ------------------------------------------------------------------ parameter sets
 @pytest.mark.ros
 def test_fuzzed_parameter_sets_leave_the_relay_serving(ros_context):
-    from rcl_interfaces.msg import SetParametersResult  # noqa: F401
-
     from morphoarms_ros.mocap.relay import RELAY_PARAMETERS
     from morphoarms_ros.nodes.mocap_relay_node import MocapRelayNode
 

@@ -50,7 +50,6 @@ def session_metrics(bag: str, replay: bool = False,
 
 def run(args) -> int:
     import json
-    from pathlib import Path
 
     from morphoarms_ros.outputs import (JSON_SUFFIXES, OutputError, check_file,
                                         check_not_input, write_output)

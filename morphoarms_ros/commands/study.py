@@ -94,7 +94,7 @@ def _fail(exc) -> int:
 def run_init(args) -> int:
     from morphoarms_ros.study.template import check_template_folder, write_template
 
-    from morphoarms_ros.outputs import OutputError, output_folder
+    from morphoarms_ros.outputs import output_folder
 
     try:
         check_template_folder(args.folder)
