@@ -90,3 +90,17 @@ def test_a_port_held_by_another_bridge_is_refused_and_says_so():
         assert again.is_open
     os.close(master)
     os.close(slave)
+
+
+def test_the_bridge_node_refuses_a_port_that_can_never_be_one(tmp_path):
+    from helpers import console_script
+
+    regular = tmp_path / "not-a-tty"
+    regular.write_text("")
+    for port in (str(regular), str(tmp_path), "bogus://x"):
+        run = subprocess.run([console_script("serial_bridge_node"), "--ros-args", "-p",
+                              f"port:={port}"], capture_output=True, text=True, timeout=120)
+        assert run.returncode == 1, run.stdout + run.stderr
+        err = [line for line in run.stderr.splitlines() if line.startswith("error:")]
+        assert len(err) == 1 and "serial_bridge_node cannot start" in err[0], run.stderr
+        assert "Traceback" not in run.stderr

@@ -51,6 +51,9 @@ class SerialBridgeNode(Node):
         self._params = declare_parameters(self, PARAMETER_SPECS)
         self.config = BridgeConfig.from_params(self._params)
         self.profile = self.config["profile"]
+        refused = never_a_port(self.config["port"])
+        if refused:      # one line and exit 1, not retries for ever against a file
+            raise ValueError(f"serial_bridge_node cannot start: {refused}")
         self.core = BridgeCore(self.profile, self.config)
         self.transport = Transport(self.config["port"], int(self.config["baud"]),
                                    timeout=self.config["read_timeout"])
@@ -294,6 +297,18 @@ class SerialBridgeNode(Node):
         if not self._stop.is_set():
             self.close()
         return super().destroy_node()
+
+
+def never_a_port(port: str) -> str | None:
+    """Why ``port`` can never become the STM32's port (a regular file, a folder, an unknown
+    URL scheme, an empty name), or None; a device that is absent (unplugged) or not yet
+    permitted is retried with backoff instead."""
+    from firmware_bridge.ports import port_problem
+
+    problem = port_problem(port)
+    if problem is None or "does not exist" in problem or "permission" in problem:
+        return None
+    return problem
 
 
 def goals_from_joint_state(msg: JointState) -> dict[str, float]:
