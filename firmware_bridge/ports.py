@@ -12,6 +12,30 @@ from pathlib import Path
 PYSERIAL_SCHEMES = ("alt", "cp2110", "hwgrep", "loop", "rfc2217", "socket", "spy")
 
 
+def has_url_handler(scheme: str) -> bool:
+    """Whether pyserial's serial_for_url can open ``scheme://``: one of its own handlers,
+    or a ``protocol_<scheme>`` module in a package registered in
+    ``serial.protocol_handler_packages`` (as the in-process ``stm32sim://`` of a lockstep
+    replay)."""
+    import importlib.util
+
+    if scheme in PYSERIAL_SCHEMES:
+        return True
+    if not scheme.isidentifier():
+        return False
+    try:
+        import serial
+    except ImportError:
+        return False
+    for package in getattr(serial, "protocol_handler_packages", ()):
+        try:
+            if importlib.util.find_spec(f"{package}.protocol_{scheme}") is not None:
+                return True
+        except (ImportError, ValueError):
+            continue
+    return False
+
+
 def port_problem(port: str) -> str | None:
     """Why ``port`` cannot be the STM32's serial port, as one sentence, or None: an empty
     name, an unknown URL scheme (bogus://x), a path that does not exist, a regular file or
@@ -20,7 +44,7 @@ def port_problem(port: str) -> str | None:
         return "the serial port is empty; name a device such as /dev/ttyUSB0 or a pyserial URL"
     if "://" in port:
         scheme = port.split("://", 1)[0].lower()
-        if scheme not in PYSERIAL_SCHEMES:
+        if not has_url_handler(scheme):
             return (f"{port} is no serial port: pyserial has no {scheme}:// handler (use a "
                     f"device path, or one of {', '.join(s + '://' for s in PYSERIAL_SCHEMES)})")
         return None
