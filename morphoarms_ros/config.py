@@ -57,8 +57,10 @@ def load_yaml(name: str | os.PathLike) -> tuple[Path, Any]:
     path = config_path(str(name))
     try:
         # a regular file only: a FIFO or /dev/zero named as a params file would hang
-        return path, (yaml.safe_load(read_input_text(path, "the params file")) or {})
+        return path, (yaml.safe_load(read_input_text(path, "the file")) or {})
     except InputFileError as exc:
+        if not os.path.lexists(path):
+            raise ConfigError(f"cannot read {path}: no such file") from None
         raise ConfigError(str(exc)) from None
     except UnicodeDecodeError as exc:
         raise ConfigError(f"{path} is not UTF-8 text (byte {exc.start})") from None

@@ -81,7 +81,7 @@ def test_a_session_params_yaml_that_is_not_a_file_is_an_error(tmp_path, capsys):
     (bag / "session_params.yaml").mkdir()
     assert morphoarms(["replay", str(bag), "--quiet"]) == 2
     line = _error_line(capsys)
-    assert "session_params.yaml is a folder, not a regular file" in line
+    assert "session_params.yaml is a folder, not a regular file" in line, line
 
 
 # ------------------------------------------------------------------ CSV shapes
