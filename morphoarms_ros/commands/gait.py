@@ -38,8 +38,13 @@ def register(subparsers) -> None:
 def _parse_value(item: str, text: str):
     import yaml
 
+    from morphoarms_ros.numbers import NumberError, yaml_loader
+
     try:
-        value = yaml.safe_load(text)
+        # numbers by the suite's grammar (010 is ten, 1e300 a number, 1_0 none)
+        value = yaml.load(text, Loader=yaml_loader())
+    except NumberError as exc:
+        raise ValueError(f"--set {_short(item)}: {exc}") from None
     except (yaml.YAMLError, RecursionError, ValueError):  # ValueError: a 5000-digit integer
         raise ValueError(f"--set {_short(item)}: the value is not a YAML scalar or list") from None
     for number in value if isinstance(value, list) else [value]:
@@ -104,6 +109,13 @@ def run(args) -> int:
             print("error: nothing to plot: the primitive does nothing from this pose", file=sys.stderr)
             return 1
         motion = simulate(samples, config.geometry, config["body_sim.contact_tolerance"])
-        path = plot_trajectory(trajectory, motion, args.plot)
-        print(f"wrote {path}", file=sys.stderr)
+        from morphoarms_ros.outputs import output_file
+
+        try:
+            with output_file(args.plot, "--plot", args.force) as temporary:
+                plot_trajectory(trajectory, motion, temporary)
+        except OutputError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 1
+        print(f"wrote {args.plot}", file=sys.stderr)
     return 0

@@ -12,6 +12,8 @@ from morphoarms_ros import topics
 
 def add_replay_arguments(parser: argparse.ArgumentParser) -> None:
     """The options replay and demo share."""
+    from morphoarms_ros.commands._arguments import nonempty
+
     parser.add_argument("--mode", choices=("core", "ros"), default="core",
                         help="core: the pure cores on simulated time, no DDS; ros: the real "
                              "nodes on sim time with the STM32 simulator, in lockstep (one "
@@ -31,7 +33,7 @@ def add_replay_arguments(parser: argparse.ArgumentParser) -> None:
                       help="--realtime only: the highest rate the nodes keep up with here (10)")
     parser.add_argument("--profile", choices=("morphogear", "ticks"), default=None,
                         help="wire profile (default: config/bridge.yaml's)")
-    parser.add_argument("--serial", metavar="URL", default=None,
+    parser.add_argument("--serial", metavar="URL", default=None, type=nonempty("URL"),
                         help="--realtime only: the bridge opens this pyserial URL or device "
                              "instead of the built-in STM32 simulator")
     parser.add_argument("--params", metavar="FILE", action="append", default=[],
@@ -43,11 +45,17 @@ def add_replay_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--right-topic", default=topics.HAND_POSE["right"],
                         help=f"the bag's topic of the right hand pose (default: "
                              f"{topics.HAND_POSE['right']})")
-    parser.add_argument("--json", metavar="REPORT", default=None, help="write the report here")
-    parser.add_argument("--picture", metavar="PNG", default=None,
+    parser.add_argument("--json", metavar="REPORT", default=None, type=nonempty(),
+                        help="write the report here")
+    parser.add_argument("--picture", metavar="PNG", default=None, type=nonempty(),
                         help="draw the session picture here")
-    parser.add_argument("--record", metavar="OUT", default=None,
+    parser.add_argument("--record", metavar="OUT", default=None, type=nonempty(),
                         help="record the replay's inputs and outputs into a new bag")
+    parser.add_argument("--longest-span", action="store_true",
+                        help="core mode: when the bag's clock jumps (a gap of more than 5 "
+                             "minutes between two messages, as a Pi recording before its NTP "
+                             "sync leaves), replay only its longest consistent span instead "
+                             "of refusing the bag")
     parser.add_argument("--physics", action="store_true",
                         help="core mode: the MuJoCo physics twin in place of the kinematic "
                              "body simulator, behind the simulated STM32; the report gains "
@@ -89,7 +97,8 @@ def register(subparsers) -> None:
 def check_outputs(args) -> str | None:
     """Every path the replay will write, checked before it starts (one sentence, or None)."""
     from morphoarms_ros.outputs import (JSON_SUFFIXES, PICTURE_SUFFIXES, OutputError,
-                                        check_distinct, check_file, check_new_folder)
+                                        check_distinct, check_file, check_new_folder,
+                                        check_not_input)
 
     force = getattr(args, "force", False)
     try:
@@ -104,6 +113,13 @@ def check_outputs(args) -> str | None:
             check_new_folder(args.record, "--record")
         check_distinct({"--json": args.json, "--picture": args.picture,
                         "--record": args.record, "--expect": getattr(args, "expect", None)})
+        inputs = {"the bag": args.bag, "--expect": getattr(args, "expect", None),
+                  **{f"--params {p}": p for p in getattr(args, "params", []) or []}}
+        if getattr(args, "update_golden", False):
+            inputs.pop("--expect")              # the one output that replaces an input
+        for option, path in (("--json", args.json), ("--picture", args.picture),
+                             ("--record", args.record)):
+            check_not_input(path, option, inputs)
     except OutputError as exc:
         return str(exc)
     return None
@@ -177,6 +193,14 @@ def run_replay(args, *, announce_header: str | None = None,
                   "URL such as loop://)", file=sys.stderr)
             return None, 2
     try:
+        from morphoarms_ros.config import params_file_problems
+
+        # a misspelt node or parameter in a --params file would change nothing, silently
+        typos = [p for name in args.params for p in params_file_problems(name)]
+        if typos:
+            for typo in typos:
+                print(f"error: {typo}", file=sys.stderr)
+            return None, 2
         settings = settings_for_bag(args.bag, {"left": args.left_topic, "right": args.right_topic},
                                     args.profile, [Path(p) for p in args.params])
     except (ReplayError, ValueError, OSError) as exc:
@@ -207,10 +231,21 @@ def run_replay(args, *, announce_header: str | None = None,
     if announce_header and not args.quiet:
         print(announce_header, flush=True)
     trace = bool(args.picture)  # the series are kept only for a picture
+    longest_span = getattr(args, "longest_span", False)
+    if longest_span and args.mode != "core":
+        print("error: --longest-span applies to --mode core", file=sys.stderr)
+        return None, 2
     try:
+        if args.mode != "core":     # core mode checks the clock itself, where it reads
+            from morphoarms_ros.session.bags import SessionBag
+            from morphoarms_ros.session.clock import check_clock
+
+            with SessionBag(args.bag) as opened:
+                check_clock(opened, settings.hand_topics.values())
         if args.mode == "core":
             result = replay_core(args.bag, settings, on_command=on_command, progress=progress,
-                                 record=args.record, trace=trace, physics=physics)
+                                 record=args.record, trace=trace, physics=physics,
+                                 longest_span=longest_span)
             if physics is not None:
                 result.physics = physics.report(result.report.primitives)
                 result.physics_run = physics
@@ -244,6 +279,12 @@ def run_replay(args, *, announce_header: str | None = None,
         return None, 1
     for warning in getattr(result, "warnings", lambda: [])():
         print(f"warning: {warning}", file=sys.stderr)
+    from morphoarms_ros.session.bags import cut_short
+
+    partial = cut_short(args.bag)
+    if partial:
+        print(f"warning: {args.bag}: {partial}; the replay covers only what was recorded",
+              file=sys.stderr)
     return result, None
 
 
@@ -255,13 +296,13 @@ def run(args) -> int:
         print("error: --update-golden needs --expect GOLDEN (the file to rewrite)", file=sys.stderr)
         return 2
     if args.update_golden:
-        from morphoarms_ros.outputs import JSON_SUFFIXES, OutputError, check_file
+        from morphoarms_ros.outputs import JSON_SUFFIXES, OutputError, check_file, fresh_backup
 
         try:
             check_file(args.expect, "--expect", JSON_SUFFIXES, args.force)
         except OutputError as exc:
             print(f"error: {exc} (with --update-golden; the old golden is then kept as "
-                  f"{args.expect}.bak)", file=sys.stderr)
+                  f"{fresh_backup(args.expect)})", file=sys.stderr)
             return 2
     golden = None
     if args.expect and not args.update_golden:
@@ -278,12 +319,24 @@ def run(args) -> int:
     physics = getattr(result, "physics", None)
     if physics is not None:
         print(physics_summary(physics))
-    if args.json:
-        print(f"report: {write_report(report, args.json, physics)}")
-    if args.picture:
-        print(f"picture: {draw(result.trace, args.bag, args.picture)}")
-        if physics is not None:
-            print(f"picture: {draw_twin_picture(result, args.picture)}")
+    from morphoarms_ros.outputs import OutputError, output_file
+
+    force = getattr(args, "force", False)
+    try:
+        if args.json:
+            print(f"report: {write_report(report, args.json, physics, force)}")
+        if args.picture:
+            with output_file(args.picture, "--picture", force) as temporary:
+                draw(result.trace, args.bag, temporary)
+            print(f"picture: {args.picture}")
+            if physics is not None:
+                twin = twin_picture_path(args.picture)
+                with output_file(twin, "--picture (the twin's)", force) as temporary:
+                    draw_twin_picture(result, temporary)
+                print(f"picture: {twin}")
+    except OutputError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
     if physics is not None and physics["tipped_over"]:
         from morphoarms_ros.twin.replay import TIPPED_OVER_EXIT, tipped_sentence
 
@@ -294,12 +347,18 @@ def run(args) -> int:
     if args.update_golden:
         from pathlib import Path
 
+        from morphoarms_ros.outputs import fresh_backup, write_output
+
         old = Path(args.expect)
-        if old.is_file():
-            backup = old.with_name(old.name + ".bak")
-            backup.write_bytes(old.read_bytes())
-            print(f"previous golden kept as {backup}")
-        print(f"golden updated: {report.write(args.expect)}")
+        try:
+            if old.is_file():
+                backup = fresh_backup(old)     # never over an earlier backup
+                write_output(backup, old.read_bytes(), "the golden's backup")
+                print(f"previous golden kept as {backup}")
+            print(f"golden updated: {report.write(args.expect, '--expect', force)}")
+        except OutputError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 1
         return 0
     if golden is not None:
         comparison = compare(report, golden, args.time_tolerance)
@@ -320,19 +379,18 @@ def twin_picture_path(picture: str) -> str:
     return str(path.with_name(f"{path.stem}_twin{path.suffix}"))
 
 
-def write_report(report, path, physics: dict | None):
-    """The report as JSON, with the ``physics`` section when there is one."""
+def write_report(report, path, physics: dict | None, force: bool = False):
+    """The report as JSON, with the ``physics`` section when there is one, written whole or
+    not at all (OutputError)."""
     if physics is None:
-        return report.write(path)
+        return report.write(path, "--json", force)
     import json
-    from pathlib import Path
+
+    from morphoarms_ros.outputs import write_output
 
     data = report.to_dict()
     data["physics"] = physics
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(data, indent=2) + "\n")
-    return path
+    return write_output(path, json.dumps(data, indent=2) + "\n", "--json", force)
 
 
 def physics_summary(physics: dict) -> str:
@@ -351,12 +409,13 @@ def physics_summary(physics: dict) -> str:
     return "\n".join(lines)
 
 
-def draw_twin_picture(result, picture: str):
+def draw_twin_picture(result, path):
+    """The twin's picture into ``path`` (the caller's temporary for twin_picture_path)."""
     from morphoarms_ros.twin.picture import draw_twin
 
     run = result.physics_run
     kinematic = [(x, y) for _, x, y, _ in result.trace.body] if result.trace and result.trace.body else []
-    return draw_twin(twin_picture_path(picture), run.observer.path_samples(), kinematic,
+    return draw_twin(path, run.observer.path_samples(), kinematic,
                      run.observer.ball_path, run.twin.scene)
 
 

@@ -36,7 +36,7 @@ def register(subparsers) -> None:
                                        "and the inconsistency flags.")
     score.add_argument("answers", metavar="ANSWERS.csv", type=Path,
                        help="the questionnaire answers (the answers.csv of study init)")
-    score.add_argument("--json", metavar="OUT", type=Path, default=None,
+    score.add_argument("--json", metavar="OUT", type=_path, default=None,
                        help="write the scores as JSON")
     score.add_argument("--force", action="store_true", help="overwrite an existing --json file")
     _common(score)
@@ -49,7 +49,7 @@ def register(subparsers) -> None:
                                         "report.md, CSV and JSON files and three figures.")
     report.add_argument("folder", metavar="DIR", type=Path,
                         help="a study folder (participants.csv, answers.csv, sessions/)")
-    report.add_argument("--out", metavar="OUT", type=Path, default=None,
+    report.add_argument("--out", metavar="OUT", type=_path, default=None,
                         help="report folder (default DIR/report): new, empty, or one this "
                              "command wrote before (it is rewritten)")
     report.add_argument("--replay", action="store_true",
@@ -58,7 +58,23 @@ def register(subparsers) -> None:
     report.set_defaults(func=run_report)
 
 
+def _path(text: str) -> Path:
+    """An argparse type: a path that is not empty ("" is a mistake, not the current folder)."""
+    from morphoarms_ros.commands._arguments import nonempty
+
+    return Path(nonempty()(text))
+
+
 def _common(parser) -> None:
+    from morphoarms_ros.commands._arguments import bounded
+    from morphoarms_ros.study.tables import ueq_tables
+
+    parser.add_argument("--ueq-suspicious-at", metavar="N", type=bounded(1, 6, integer=True),
+                        default=ueq_tables().scales_to_flag,
+                        help="flag a UEQ response as suspicious when N or more of its six "
+                             "scales are answered inconsistently (best and worst item more "
+                             "than 3 apart); the UEQ handbook says 2 or 3, its data analysis "
+                             "tool uses 3")
     parser.add_argument("--allow-missing", action="store_true",
                         help="report partial data (blank answers, participants without "
                              "sessions or answers, unreadable bags) instead of failing")
@@ -76,14 +92,16 @@ def _fail(exc) -> int:
 
 
 def run_init(args) -> int:
-    from morphoarms_ros.study.template import write_template
+    from morphoarms_ros.study.template import check_template_folder, write_template
+
+    from morphoarms_ros.outputs import output_folder
 
     try:
-        written = write_template(args.folder, args.participants)
-    except (FileExistsError, ValueError) as exc:
+        check_template_folder(args.folder)
+        with output_folder(args.folder, "DIR", marker=False) as building:
+            written = write_template(building, args.participants, name=args.folder.name)
+    except (FileExistsError, ValueError) as exc:   # OutputError is a ValueError
         return _fail(exc)
-    except OSError as exc:
-        return _fail(f"cannot write {args.folder}: {exc.strerror}")
     print(f"wrote {args.folder}: answers.csv, participants.csv, README.md and "
           f"{args.participants} sessions folders ({len(written)} entries); fill them in, then "
           f"run `morphoarms study report {args.folder}`")
@@ -93,7 +111,8 @@ def run_init(args) -> int:
 def run_score(args) -> int:
     import json
 
-    from morphoarms_ros.outputs import JSON_SUFFIXES, OutputError, check_file
+    from morphoarms_ros.outputs import (JSON_SUFFIXES, OutputError, check_file,
+                                        check_not_input, write_output)
     from morphoarms_ros.study.answers import read_answers
     from morphoarms_ros.study.problems import StudyInputError
     from morphoarms_ros.study.scoring import score_sheet, summary_lines
@@ -101,21 +120,23 @@ def run_score(args) -> int:
     try:
         if args.json:
             check_file(args.json, "--json", JSON_SUFFIXES, args.force)
+            check_not_input(args.json, "--json", {"the answers file": args.answers})
     except OutputError as exc:
         return _fail(exc)
     try:
         sheet = read_answers(args.answers, args.allow_missing)
     except StudyInputError as exc:
         return _fail(exc)
-    scores = score_sheet(sheet, args.tlx_100)
+    scores = score_sheet(sheet, args.tlx_100, args.ueq_suspicious_at)
     print("\n".join(summary_lines(scores)))
     if args.json:
         data = {"answers": str(args.answers), **scores.to_dict()}
         try:
-            args.json.write_text(json.dumps(data, indent=2) + "\n")
-        except OSError as exc:
-            return _fail(f"cannot write {args.json}: {exc.strerror}")
-        print(f"wrote {args.json}")
+            written = write_output(args.json, json.dumps(data, indent=2) + "\n", "--json",
+                                   args.force)
+        except OutputError as exc:
+            return _fail(exc)
+        print(f"wrote {written}")
     return 0
 
 
@@ -134,17 +155,8 @@ def bag_metrics(replay: bool = False):
     return measure
 
 
-def _remove_own(folder: Path) -> None:
-    """Remove a report folder this run created and left with nothing but its marker."""
-    from morphoarms_ros.outputs import MARKER
-
-    if [p.name for p in folder.iterdir()] == [MARKER]:
-        (folder / MARKER).unlink()
-        folder.rmdir()
-
-
 def run_report(args) -> int:
-    from morphoarms_ros.outputs import OutputError, own_folder
+    from morphoarms_ros.outputs import OutputError, check_folder, output_folder
     from morphoarms_ros.study.problems import StudyInputError
     from morphoarms_ros.study.report import write_report
     from morphoarms_ros.study.scoring import summary_lines
@@ -154,22 +166,21 @@ def run_report(args) -> int:
         return _fail(f"{args.folder}: no such study folder (make one with "
                      "`morphoarms study init`)")
     target = args.out or args.folder / "report"
-    existed = target.exists()
     try:
-        out = own_folder(target, "--out")   # checked before the bags are measured
+        check_folder(target, "--out")   # checked before the bags are measured
     except OutputError as exc:
         return _fail(exc)
     try:
         study = load_study(args.folder, bag_metrics(args.replay), args.allow_missing,
-                           args.tlx_100)
-        written = write_report(study, out)
-    except (StudyInputError, OSError) as exc:
-        if not existed:
-            _remove_own(out)
-        return _fail(exc if isinstance(exc, StudyInputError)
-                     else f"cannot write the report: {exc.strerror}")
+                           args.tlx_100, args.ueq_suspicious_at)
+        # built in a temporary sibling and swapped in whole: a failure or Ctrl-C leaves
+        # the old report (or none), never a mix of the two runs
+        with output_folder(target, "--out") as building:
+            written = [p.relative_to(building) for p in write_report(study, building)]
+    except (StudyInputError, OutputError) as exc:
+        return _fail(exc)
     print("\n".join(summary_lines(study.questionnaires)))
     for note in study.notes:
         print(f"note: {note}")
-    print(f"wrote {out}: " + ", ".join(str(p.relative_to(out)) for p in written))
+    print(f"wrote {target}: " + ", ".join(str(p) for p in written))
     return 0

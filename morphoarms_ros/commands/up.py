@@ -56,16 +56,14 @@ def register(subparsers) -> None:
 
 
 def check_port(port: str) -> None:
-    """A device path must exist (a pyserial URL such as loop:// is left to the bridge)."""
-    import os
+    """A device that exists and may be opened, or a pyserial URL of a known scheme
+    (firmware_bridge.ports.port_problem); a regular file, a folder, bogus://x or an
+    empty name is refused before anything starts."""
+    from firmware_bridge.ports import port_problem
 
-    if "://" in port:
-        return
-    if not os.path.exists(port):
-        raise ValueError(f"serial_bridge_node cannot start: the serial port {port} does not exist")
-    if not os.access(port, os.R_OK | os.W_OK):
-        raise ValueError(f"serial_bridge_node cannot start: no permission to open {port} "
-                         f"(add yourself to the dialout group)")
+    problem = port_problem(port)
+    if problem:
+        raise ValueError(f"serial_bridge_node cannot start: {problem}")
 
 
 def check_network_ports(options, folder=None) -> None:
@@ -162,6 +160,8 @@ def run(args: argparse.Namespace) -> int:
             for name, port in (("--relay-port", args.relay_port), ("--station-port", args.station_port)):
                 if port is not None and not 0 <= port <= 65535:
                     raise ValueError(f"{name} must be 0 to 65535, not {port}")
+            if args.port is not None:     # an empty --port is an error, not the default
+                check_port(args.port)
             launches = plan(options)
             write_description(launches, options)
             for launch in launches:
@@ -169,8 +169,8 @@ def run(args: argparse.Namespace) -> int:
                     if not path.is_file():
                         raise ValueError(f"{launch.name} cannot start: its params file {path} "
                                          f"does not exist")
-            if not args.sim:  # the configured port is checked like an explicit one
-                check_port(args.port or configured_serial_port())
+            if not args.sim and args.port is None:  # the configured port, checked like --port
+                check_port(configured_serial_port())
             check_network_ports(options)
         except (ValueError, ConfigError) as exc:
             print(f"up: {exc}", file=sys.stderr)

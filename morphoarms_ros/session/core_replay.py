@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+import os
 import struct
 from collections import deque
 from dataclasses import dataclass, field
@@ -35,6 +36,7 @@ from morphoarms_ros.gait import GAIT_DEFAULTS, GaitConfig, GaitEngine
 from morphoarms_ros.gait.engine import GaitLoop, GaitOutputs, stamp_parts, status_key, timer_period_ns
 from morphoarms_ros.gait.primitives import MANIPULATOR_LIMB
 from morphoarms_ros.gestures import STATE_PERIOD, GestureConfig, GestureStage
+from morphoarms_ros.mocap.relay import configured_workspace_radius, within_workspace
 from morphoarms_ros.session.bags import BagError, SessionBag
 from morphoarms_ros.session.from_topics import ReportBuilder, yaw_of
 from morphoarms_ros.session.picture import SessionTrace
@@ -155,7 +157,7 @@ def settings_for_bag(bag_path: str | Path, hand_topics: Mapping[str, str] | None
     extras = list(extra_params)
     bag_path = Path(bag_path)
     folder = bag_path if bag_path.is_dir() else bag_path.parent
-    if (folder / SESSION_PARAMS_FILE).is_file():
+    if os.path.lexists(folder / SESSION_PARAMS_FILE):   # not a regular file: an error when read
         extras.insert(0, folder / SESSION_PARAMS_FILE)
     if profile is not None and profile not in PROFILES:
         raise ReplayError(f"unknown profile {profile!r}; choose {' or '.join(PROFILES)}")
@@ -209,12 +211,21 @@ def check_hand_topics(bag: SessionBag, hand_topics: Mapping[str, str],
 
 def hand_samples(bag: SessionBag, hand_topics: Mapping[str, str],
                  on_bad: Callable[[str], None] | None = None,
-                 recorder: "CoreRecorder | None" = None) -> Iterator[HandSample]:
+                 recorder: "CoreRecorder | None" = None,
+                 window=None, workspace_radius: float | None = None,
+                 out_of_workspace: dict[str, int] | None = None) -> Iterator[HandSample]:
     """The hand poses in log-time order. A message that does not decode is reported through
-    ``on_bad`` and replayed as an invalid sample (as a garbled tracker frame would be)."""
+    ``on_bad`` and replayed as an invalid sample (as a garbled tracker frame would be).
+    ``window`` (a morphoarms_ros.session.clock.Span) keeps only the poses inside it, timed
+    from its start (--longest-span of a bag whose clock jumps). A finite pose farther than
+    ``workspace_radius`` from the origin (the relay's bound: 1e300 is no hand) is replayed
+    as an invalid sample, as one that does not decode, and counted in
+    ``out_of_workspace``."""
     by_topic = {topic: hand for hand, topic in hand_topics.items()}
-    start = bag.info.start_ns
+    start = bag.info.start_ns if window is None else window.start_ns
     for message in bag.messages(by_topic):
+        if window is not None and not window.start_ns <= message.log_time_ns <= window.end_ns:
+            continue
         hand = by_topic[message.topic]
         log_ns = message.log_time_ns - start
         if recorder is not None:
@@ -233,6 +244,12 @@ def hand_samples(bag: SessionBag, hand_topics: Mapping[str, str],
                 yield HandSample(hand, log_ns, message.log_time_ns, None)
                 continue
         stamp, position = decoded
+        if (workspace_radius is not None and all(math.isfinite(v) for v in position)
+                and not within_workspace(position, workspace_radius)):
+            if out_of_workspace is not None:
+                out_of_workspace[hand] = out_of_workspace.get(hand, 0) + 1
+            yield HandSample(hand, log_ns, message.log_time_ns, None)
+            continue
         yield HandSample(hand, log_ns, stamp, position)
 
 
@@ -356,10 +373,16 @@ class CoreReplayResult:
     bad_messages: list[str]
     #: per hand: the recogniser's counters (valid, invalid, out of order, losses ...)
     hand_counters: dict[str, dict[str, int]] = field(default_factory=dict)
+    #: per hand: finite poses beyond the relay's workspace_radius, replayed as invalid
+    out_of_workspace: dict[str, int] = field(default_factory=dict)
 
     def warnings(self) -> list[str]:
         """What a person should know about the input: nothing is dropped silently."""
         out = []
+        for hand, n in sorted(self.out_of_workspace.items()):
+            out.append(f"{hand} hand: {n} pose(s) farther from the origin than the relay's "
+                       f"workspace_radius ({configured_workspace_radius():g} m) were rejected "
+                       "and replayed as invalid samples")
         if self.bad_messages:
             out.append(f"{len(self.bad_messages)} hand pose message(s) did not decode and were "
                        f"replayed as invalid samples; first: {self.bad_messages[0]}")
@@ -602,17 +625,24 @@ def replay_core(bag_path: str | Path, settings: ReplaySettings | None = None,
                 on_command: Callable[[CommandEvent], None] | None = None,
                 progress: Callable[[float, float], None] | None = None,
                 trace: bool = True, record: str | Path | None = None,
-                physics=None) -> CoreReplayResult:
+                physics=None, longest_span: bool = False) -> CoreReplayResult:
     """Replay ``bag_path`` deterministically; raises BagError / ReplayError with a message.
 
     ``physics`` (a morphoarms_ros.twin.replay.PhysicsRun) puts the physics twin behind the
-    simulated STM32; the replay ends early when it says ``stopped`` (a tip-over)."""
+    simulated STM32; the replay ends early when it says ``stopped`` (a tip-over). A bag
+    whose clock jumps is refused (ClockJumpError), or with ``longest_span`` replayed over
+    its longest consistent span only (morphoarms_ros.session.clock)."""
+    from morphoarms_ros.session.clock import check_clock
+
     settings = settings or settings_for_bag(bag_path)
     bad: list[str] = []
+    absurd: dict[str, int] = {}
     with SessionBag(bag_path) as bag:
         check_hand_topics(bag, settings.hand_topics, settings.required_hands)
-        duration = bag.info.duration_s
-        recorder = CoreRecorder(record, bag.info.start_ns) if record else None
+        window = check_clock(bag, settings.hand_topics.values(), longest_span)
+        duration = bag.info.duration_s if window is None else window.duration_s
+        start_ns = bag.info.start_ns if window is None else window.start_ns
+        recorder = CoreRecorder(record, start_ns) if record else None
         pipeline = CorePipeline(settings, trace=trace, on_command=on_command, recorder=recorder)
         if physics is not None:
             physics.attach(pipeline)
@@ -622,7 +652,8 @@ def replay_core(bag_path: str | Path, settings: ReplaySettings | None = None,
         count = 0
         end_ns = 0
         try:
-            for sample in hand_samples(bag, settings.hand_topics, bad.append, recorder):
+            for sample in hand_samples(bag, settings.hand_topics, bad.append, recorder,
+                                       window, configured_workspace_radius(), absurd):
                 pipeline.pose(sample)
                 end_ns = sample.log_ns
                 count += 1
@@ -644,4 +675,4 @@ def replay_core(bag_path: str | Path, settings: ReplaySettings | None = None,
     counters = {hand: asdict(pipeline.gesture.recognizer.counters(hand))
                 for hand in settings.hand_topics}
     return CoreReplayResult(report, pipeline.trace or SessionTrace(), pipeline.serial_bytes,
-                            pipeline.goals_rejected, bad, counters)
+                            pipeline.goals_rejected, bad, counters, absurd)
