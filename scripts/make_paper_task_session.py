@@ -69,6 +69,10 @@ HEADING_TOLERANCE = math.radians(12)
 #: Near the ball the walk is planned this many moves ahead, from this distance on (m).
 PLAN_DEPTH = 5
 PLAN_WITHIN_M = 1.4
+#: Far from the ball a turned step is taken only when the lattice of whole steps is off
+#: the grasp window by more than this, and only if it brings it this much nearer (m).
+LATTICE_TOLERANCE_M = 0.008
+LATTICE_GAIN_M = 0.008
 #: The most a macro moves the body (m): plans that cannot reach the window are dropped.
 MACRO_REACH_M = 0.3
 #: Walking back: done within this distance of the start (steps are 5-26 cm long).
@@ -233,19 +237,32 @@ class Operator:
                 continue
             best = self.search(pose, ball) if math.dist(pose[:2], ball) < PLAN_WITHIN_M else None
             if best is None:  # far, or no plan: set the lattice of whole steps, then close in
-                options = []
-                for macro in MACROS:
-                    poses, clear = self.plan(pose, [macro])
-                    if clear:
-                        end = poses[-1]
-                        options.append((round(self.lattice_error(end, ball), 3),
-                                        self.window_error(end, ball), len(macro), macro))
-                if not options:
+                best = self.far_move(pose, ball)
+                if best is None:
                     return False
-                best = min(options)[3]
             for word in best:
                 self.move(word)
         return False
+
+    def far_move(self, pose: np.ndarray, ball):
+        """Away from the ball: a turned step when it brings the lattice of whole steps
+        LATTICE_GAIN_M nearer the grasp window (and the lattice is off by more than
+        LATTICE_TOLERANCE_M), else the clear plain step that gets nearest."""
+        options = {}
+        for macro in MACROS:
+            poses, clear = self.plan(pose, [macro])
+            if clear:
+                options[macro] = poses[-1]
+        if not options:
+            return None
+        now = self.lattice_error(pose, ball)
+        if now > LATTICE_TOLERANCE_M:
+            turned = [(self.lattice_error(end, ball), self.window_error(end, ball), macro)
+                      for macro, end in options.items() if len(macro) > 1]
+            if turned and min(turned)[0] <= now - LATTICE_GAIN_M:
+                return min(turned)[2]
+        plain = [(self.window_error(end, ball), macro) for macro, end in options.items() if len(macro) == 1]
+        return min(plain)[1] if plain else None
 
     def lattice_error(self, pose: np.ndarray, ball) -> float:
         """How far from the grasp window whole plain steps from ``pose`` can get at best
