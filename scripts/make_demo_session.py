@@ -34,8 +34,6 @@ from morphoarms_ros.vocabulary import Mode  # noqa: E402
 RATE_HZ = 30.0
 #: The paper's pace: its durations as they are (time_scale 1).
 TIME_SCALE = 1.0
-#: From a gesture's start to its command reaching the gait (the recogniser's hold).
-RECOGNITION_S = 0.6
 HOLD_ARM = Motion(hold_time=1.2)  # held out: arm commands repeat every 0.5 s
 
 
@@ -70,7 +68,7 @@ def script() -> list[tuple[ScriptedGesture, Motion]]:
         ("right", "step_backward", L, None, None),
     ]
     from morphoarms_ros.gait import GaitConfig, GaitEngine
-    from morphoarms_ros.session.scripted import ROUND_MARGIN_S, ROUND_MIN_GAP_S
+    from morphoarms_ros.session.scripted import next_gesture_time
 
     # The next gesture comes once the previous command's primitive has ended, as planned
     # by the default gait from the pose it starts in (an operator watching the robot).
@@ -80,13 +78,8 @@ def script() -> list[tuple[ScriptedGesture, Motion]]:
     for hand, command, mode, motion, gap in plan:
         motion = motion or Motion()
         out.append((ScriptedGesture(t, hand, command, mode), motion))
-        result = engine.command(command, t + RECOGNITION_S)
-        if gap is None:
-            running = engine.active_trajectory()
-            end = (result.t_end if result.accepted else
-                   running[1] + running[0].duration if running else t + RECOGNITION_S)
-            gap = max(end - t + ROUND_MARGIN_S, ROUND_MIN_GAP_S)
-        t += gap
+        following = next_gesture_time(engine, command, t)
+        t = following if gap is None else t + gap
     return out
 
 

@@ -75,8 +75,11 @@ LATTICE_TOLERANCE_M = 0.008
 LATTICE_GAIN_M = 0.008
 #: The most a macro moves the body (m): plans that cannot reach the window are dropped.
 MACRO_REACH_M = 0.3
-#: Walking back: done within this distance of the start (steps are 5-26 cm long).
-HOME_TOLERANCE = 0.15
+#: Walking back: done within this distance of the start (steps are 25 cm long, so a
+#: lattice of whole steps comes within 0.18 m of any point).
+HOME_TOLERANCE = 0.2
+#: The operator's reaction: from the end of a primitive to the next gesture's start (s).
+REACTION_S = 0.4
 
 
 def wrap(angle: float) -> float:
@@ -138,7 +141,7 @@ class Operator:
         self._feed(start + MOTION.duration + 0.1)
         while self.pipeline.engine.busy(self.t):
             self._feed(self.t + 0.5)
-        self.wait(0.5)
+        self.wait(REACTION_S)
         heard = verdicts[before:]
         ran = any(v[2] for v in heard)
         x, y, yaw = self.pose()

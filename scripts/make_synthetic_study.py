@@ -35,8 +35,6 @@ from morphoarms_ros.vocabulary import Mode  # noqa: E402
 
 RATE_HZ = 30.0
 TIME_SCALE = 0.25
-#: Seconds from one gesture to the next at TIME_SCALE 0.25 (the primitive plus margin).
-GAP = {"step": 3.0, "switch": 5.0, "gripper": 2.0}
 #: Where each UEQ scale's answers centre (on -3..+3) for an average participant.
 UEQ_CENTRE = {"attractiveness": 1.3, "perspicuity": 0.9, "efficiency": 0.8,
               "dependability": 0.9, "stimulation": 1.2, "novelty": 1.0}
@@ -44,24 +42,20 @@ INCONSISTENT = 7   # this participant answers the UEQ at random
 
 
 def task_gestures(steps: int, trials: int) -> tuple[list[tuple], float]:
-    """(t, hand, command, mode) gestures of one short task run, and its duration (s)."""
+    """(t, hand, command, mode) gestures of one short task run, and its duration (s); each
+    gesture once the previous primitive has ended (the default gait at TIME_SCALE)."""
+    from morphoarms_ros.gait import GaitConfig, GaitEngine
+    from morphoarms_ros.session.scripted import next_gesture_time
+
     L, M = Mode.LOCOMOTION, Mode.MANIPULATION
+    words = ([("right", "step_forward", L)] * steps + [("left", "switch_mode", L)]
+             + [("left", "gripper_open", M), ("left", "gripper_close", M)] * trials
+             + [("left", "switch_mode", M)] + [("right", "step_backward", L)] * steps)
+    engine = GaitEngine(GaitConfig.from_files().with_changes(time_scale=TIME_SCALE))
     gestures, t = [], 1.5   # the recogniser calibrates neutral during the first second
-    for _ in range(steps):
-        gestures.append((t, "right", "step_forward", L))
-        t += GAP["step"]
-    gestures.append((t, "left", "switch_mode", L))
-    t += GAP["switch"]
-    for _ in range(trials):
-        gestures.append((t, "left", "gripper_open", M))
-        t += GAP["gripper"]
-        gestures.append((t, "left", "gripper_close", M))
-        t += GAP["gripper"]
-    gestures.append((t, "left", "switch_mode", M))
-    t += GAP["switch"]
-    for _ in range(steps):
-        gestures.append((t, "right", "step_backward", L))
-        t += GAP["step"]
+    for hand, word, mode in words:
+        gestures.append((t, hand, word, mode))
+        t = next_gesture_time(engine, word, t)
     return gestures, t + 2.0
 
 

@@ -110,6 +110,21 @@ ROUND_MARGIN_S = 0.8
 ROUND_MIN_GAP_S = 1.2
 
 
+#: From a gesture's start to its command reaching the gait (the recogniser's hold), s.
+RECOGNITION_S = 0.6
+
+
+def next_gesture_time(engine, word: str, t: float) -> float:
+    """When an operator who watches the robot gestures again after gesturing ``word`` at
+    ``t``: once the primitive it starts (or the one still running) has ended, as ``engine``
+    (a GaitEngine on the session's configuration, fed every gesture) plans it."""
+    result = engine.command(word, t + RECOGNITION_S)
+    running = engine.active_trajectory()
+    end = (result.t_end if result.accepted else
+           running[1] + running[0].duration if running else t + RECOGNITION_S)
+    return t + max(end - t + ROUND_MARGIN_S, ROUND_MIN_GAP_S)
+
+
 def task_round() -> tuple[list[tuple[float, str, str, str]], float]:
     """The round's gestures as (t from the round's start, hand, command, mode), and the
     round's length (s), timed by the default gait's planned durations."""
