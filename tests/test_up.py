@@ -511,3 +511,42 @@ def _keep(latest: dict, counts: dict, lock, key: str, msg) -> None:
         latest[key].append(dict(zip(msg.name, msg.position)))
         del latest[key][:-200]
         counts[key] += 1
+
+
+def _free_port(kind: int) -> int:
+    import socket
+
+    with socket.socket(socket.AF_INET, kind) as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_two_up_runs_side_by_side_on_their_own_ports_and_domains(tmp_path):
+    import socket
+
+    base = int(os.environ.get("ROS_DOMAIN_ID", "0"))
+    runs = []
+    for k in range(2):
+        domain = str((base + 37 + k) % 100 + 1)
+        relay, station = _free_port(socket.SOCK_DGRAM), _free_port(socket.SOCK_STREAM)
+        proc = start_up("--sim", "--station", "--relay-port", str(relay), "--station-port", str(station),
+                        env={"ROS_DOMAIN_ID": domain}, cwd=tmp_path)
+        runs.append((proc, Output(proc), station))
+    try:
+        for proc, out, station in runs:
+            assert out.wait_for(r"\[up *\] running: "), out.text()
+            assert out.wait_for(rf"127\.0\.0\.1:{station}"), out.text()
+        for proc, out, _ in runs:
+            assert proc.poll() is None, out.text()  # neither took the other's port or pty
+        for proc, out, _ in runs:
+            proc.send_signal(signal.SIGINT)
+        for proc, out, _ in runs:
+            assert proc.wait(timeout=120) == 0, out.text()
+            assert "Traceback" not in out.text() and out.text().strip().endswith("all stopped")
+    finally:
+        for proc, _, _ in runs:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
