@@ -36,7 +36,7 @@ import numpy as np  # noqa: E402
 from morphoarms_ros.gestures import Bindings  # noqa: E402
 from morphoarms_ros.hand_scripts import Motion, ScriptedGesture, gesture_trajectory  # noqa: E402
 from morphoarms_ros.session.core_replay import CorePipeline, HandSample, ReplaySettings  # noqa: E402
-from morphoarms_ros.session.scripted import DEFAULT_START_NS, write_hand_bag  # noqa: E402
+from morphoarms_ros.session.scripted import DEFAULT_START_NS, gait_params_yaml, write_hand_bag  # noqa: E402
 from morphoarms_ros.twin.replay import PhysicsRun, replay_physics  # noqa: E402
 from morphoarms_ros.twin.wired import carry_over_box, grasp_ball  # noqa: E402
 
@@ -71,15 +71,15 @@ PLAN_DEPTH = 5
 PLAN_WITHIN_M = 1.4
 #: Far from the ball a turned step is taken only when the lattice of whole steps is off
 #: the grasp window by more than this, and only if it brings it this much nearer (m).
-LATTICE_TOLERANCE_M = 0.008
-LATTICE_GAIN_M = 0.008
+LATTICE_TOLERANCE_M = 0.010
+LATTICE_GAIN_M = 0.010
 #: The most a macro moves the body (m): plans that cannot reach the window are dropped.
 MACRO_REACH_M = 0.3
 #: Walking back: done within this distance of the start (steps are 25 cm long, so a
 #: lattice of whole steps comes within 0.18 m of any point).
 HOME_TOLERANCE = 0.2
 #: The operator's reaction: from the end of a primitive to the next gesture's start (s).
-REACTION_S = 0.4
+REACTION_S = 0.5
 
 
 def wrap(angle: float) -> float:
@@ -418,7 +418,7 @@ def main() -> int:
     print("\n".join(op.log), file=sys.stderr)
     print(json.dumps(outcome), file=sys.stderr)
     frames = gesture_trajectory(op.gestures, rate=RATE_HZ, duration=op.t, motion=MOTION)
-    write_hand_bag(out / "bag", frames)
+    write_hand_bag(out / "bag", frames, params_yaml=gait_params_yaml())  # the gait it ran with
     check = replay_physics(out / "bag", trace=False)
     outcome["replay"] = {k: check.physics[k] for k in ("ball_in_box", "tipped_over", "final_body_pose",
                                                          "min_stability_margin_m")}

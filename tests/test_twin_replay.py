@@ -93,9 +93,10 @@ def test_the_paper_task_session_ends_with_the_ball_in_the_box(tmp_path):
     final = physics["final_body_pose"]
     assert final == pytest.approx(recorded["replay"]["final_body_pose"], abs=1e-3)
     # At the paper's pace on the paper's gait, the walks take as long as Table I's ten
-    # users took on the real robot (walk to goal 1:21..5:32, walk to start 0:54..2:01).
+    # users took on the real robot (walk to goal 1:21..5:32, walk to start 0:54..2:01),
+    # compared at Table I's resolution, whole seconds.
     report = json.loads(report.read_text())
     assert report["gait_types"] == ["paper"]
     metrics = report["metrics"]
-    assert 81 <= metrics["walk_to_goal_time"] <= 332, metrics
-    assert 54 <= metrics["walk_to_start_time"] <= 121, metrics
+    assert 81 <= round(metrics["walk_to_goal_time"]) <= 332, metrics
+    assert 54 <= round(metrics["walk_to_start_time"]) <= 121, metrics
