@@ -61,6 +61,20 @@ def compensation(config: GaitConfig, shoulder: float) -> float:
     return lift_compensation(theta_tilde(shoulder, extreme), THETA1_INIT, geometry.upper_arm, link)
 
 
+def sweep_side_limbs(config: GaitConfig, side, signs: Mapping[str, float], s: float) -> dict[str, float]:
+    """The two supporting limbs at progress ``s`` of the sweep: shoulders from the forward
+    extreme through 0 to the other, the body lifted by xi (upper arm lowered by xi,
+    forearm raised by xi, so the forearm stays vertical)."""
+    shoulder = config["step.sweep_angle"] * (1.0 - 2.0 * s)
+    xi = compensation(config, shoulder)
+    changes = {}
+    for limb in side:
+        changes[j(limb, "shoulder")] = signs[limb] * shoulder
+        changes[j(limb, "upper_arm")] = STANCE["upper_arm"] - xi
+        changes[j(limb, "forearm")] = STANCE["forearm"] + xi
+    return changes
+
+
 def check_sweep(config: GaitConfig) -> None:
     """PlanError if the xi formula has no solution over the sweep with this geometry."""
     extreme = config["step.sweep_angle"]

@@ -7,7 +7,7 @@ from __future__ import annotations
 from typing import Mapping
 
 from firmware_bridge.joints import STANCE
-from morphoarms_ros.gait.builder import Builder, check_sweep, compensation, j, step_limbs, toward
+from morphoarms_ros.gait.builder import Builder, check_sweep, j, step_limbs, sweep_side_limbs, toward
 from morphoarms_ros.gait.config import GaitConfig
 from morphoarms_ros.gait.trajectory import Trajectory
 
@@ -29,14 +29,7 @@ def plan_step(config: GaitConfig, word: str, start: Mapping[str, float]) -> Traj
     signs = {limb: toward(limb, leading) for limb in side}
 
     def sweep(s: float) -> dict[str, float]:
-        shoulder = extreme * (1.0 - 2.0 * s)
-        xi = compensation(config, shoulder)
-        changes = {}
-        for limb in side:
-            changes[j(limb, "shoulder")] = signs[limb] * shoulder
-            changes[j(limb, "upper_arm")] = STANCE["upper_arm"] - xi
-            changes[j(limb, "forearm")] = STANCE["forearm"] + xi
-        return changes
+        return sweep_side_limbs(config, side, signs, s)
 
     b.curve(sweep(1.0), sweep, "sweep", time_factor=config["balance.sweep_time_factor"])
     b.move({j(limb, k): STANCE[k] for limb in (leading, trailing) for k in ("upper_arm", "forearm")},

@@ -16,7 +16,7 @@ from __future__ import annotations
 from typing import Mapping
 
 from firmware_bridge.joints import STANCE
-from morphoarms_ros.gait.builder import Builder, check_sweep, compensation, j, step_limbs, toward
+from morphoarms_ros.gait.builder import Builder, check_sweep, j, step_limbs, sweep_side_limbs, toward
 from morphoarms_ros.gait.config import GaitConfig
 from morphoarms_ros.gait.trajectory import Trajectory
 
@@ -38,13 +38,7 @@ def plan_step(config: GaitConfig, word: str, start: Mapping[str, float]) -> Traj
     ua, fa = STANCE["upper_arm"], STANCE["forearm"]
 
     def sweep(s: float) -> dict[str, float]:
-        shoulder = extreme * (1.0 - 2.0 * s)
-        xi = compensation(config, shoulder)
-        changes = {}
-        for limb in side:
-            changes[j(limb, "shoulder")] = signs[limb] * shoulder
-            changes[j(limb, "upper_arm")] = ua - xi
-            changes[j(limb, "forearm")] = fa + xi
+        changes = sweep_side_limbs(config, side, signs, s)
         changes[j(leading, "upper_arm")] = ua + raise_by * s
         changes[j(leading, "forearm")] = fa - LEADING_FOREARM_SHARE * raise_by * s
         changes[j(trailing, "upper_arm")] = ua + raise_by * s
