@@ -49,6 +49,18 @@ def _flatten(prefix: str, value: Any, out: dict[str, Any]) -> None:
         out[prefix] = value
 
 
+def nested_params(flat: dict[str, Any]) -> dict[str, Any]:
+    """The inverse of the flattening load_node_params does: "balance.sway" -> balance: {sway}."""
+    out: dict[str, Any] = {}
+    for key, value in flat.items():
+        *parents, leaf = key.split(".")
+        node = out
+        for part in parents:
+            node = node.setdefault(part, {})
+        node[leaf] = value
+    return out
+
+
 def load_yaml(name: str | os.PathLike) -> tuple[Path, Any]:
     """Read a YAML file (a bare name is looked up in the config folder): (path, document).
     A missing or malformed file raises ConfigError naming it."""

@@ -107,6 +107,7 @@ def validate_config(config: GaitConfig) -> None:
                 config.limits.check(f"{limb}_shoulder", -angle)
     except LimitError as exc:
         raise ValueError(f"gait configuration outside the joint limits: {exc}") from None
+    config.joint_speed_vector  # derived once here, at start-up, not on the first command
 
 
 class GaitEngine:

@@ -31,7 +31,7 @@ from firmware_bridge.joints import JOINT_NAMES, LimitError
 from firmware_bridge.link import PROFILES, BridgeConfig, BridgeCore
 from firmware_bridge.stm32_sim import Stm32Sim
 from morphoarms_ros import topics
-from morphoarms_ros.config import load_node_params
+from morphoarms_ros.config import load_node_params, nested_params
 from morphoarms_ros.gait import GAIT_DEFAULTS, GaitConfig, GaitEngine
 from morphoarms_ros.gait.engine import GaitLoop, GaitOutputs, stamp_parts, status_key, timer_period_ns
 from morphoarms_ros.gait.primitives import MANIPULATOR_LIMB
@@ -122,11 +122,10 @@ class ReplaySettings:
             if node == "serial_bridge_node" and self.profile:
                 flat["profile"] = self.profile
             if flat:
-                document[node] = {"ros__parameters": _nested(flat)}
+                document[node] = {"ros__parameters": nested_params(flat)}
         if document:
-            (Path(folder) / SESSION_PARAMS_FILE).write_text(
-                "# Parameters of the replay this bag was recorded from.\n"
-                + yaml.safe_dump(document, sort_keys=True))
+            write_session_params_file(folder, "# Parameters of the replay this bag was recorded from.\n"
+                                      + yaml.safe_dump(document, sort_keys=True))
 
     def validate(self) -> None:
         """ValueError (one sentence naming the parameter) if a node's parameters are not
@@ -141,15 +140,11 @@ class ReplaySettings:
         return [config_path(name) for name in NODE_FILES[node]] + list(self.extra_params)
 
 
-def _nested(flat: Mapping[str, Any]) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for key, value in flat.items():
-        *parents, leaf = key.split(".")
-        node = out
-        for part in parents:
-            node = node.setdefault(part, {})
-        node[leaf] = value
-    return out
+def write_session_params_file(folder: str | Path, text: str) -> Path:
+    """``folder``/session_params.yaml, written whole or not at all."""
+    from morphoarms_ros.outputs import write_output
+
+    return write_output(Path(folder) / SESSION_PARAMS_FILE, text, SESSION_PARAMS_FILE).path
 
 
 def settings_for_bag(bag_path: str | Path, hand_topics: Mapping[str, str] | None = None,

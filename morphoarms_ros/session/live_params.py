@@ -38,12 +38,8 @@ def fetch_gait_parameters(node, executor, timeout: float = 5.0) -> dict[str, Any
 
 def write_session_params(folder: str | Path, gait_params: dict[str, Any]) -> Path:
     """``folder``/session_params.yaml with ``gait_params``, written whole or not at all."""
-    from morphoarms_ros.session.core_replay import SESSION_PARAMS_FILE
+    from morphoarms_ros.session.core_replay import write_session_params_file
     from morphoarms_ros.session.scripted import gait_params_yaml
 
-    known = {k: v for k, v in gait_params.items() if k in GAIT_DEFAULTS}
-    target = Path(folder) / SESSION_PARAMS_FILE
-    partial = target.with_name(target.name + ".partial")
-    partial.write_text(gait_params_yaml(**known))
-    partial.replace(target)
-    return target
+    return write_session_params_file(
+        folder, gait_params_yaml(**{k: v for k, v in gait_params.items() if k in GAIT_DEFAULTS}))

@@ -39,7 +39,9 @@ def write_hand_bag(out: str | Path, frames: Iterable, storage: str = "mcap",
                     header=header, pose=Pose(position=Point(x=x, y=y, z=z),
                                              orientation=Quat(x=0.0, y=0.0, z=0.0, w=1.0))))
     if params_yaml:
-        (out / "session_params.yaml").write_text(params_yaml)
+        from morphoarms_ros.session.core_replay import write_session_params_file
+
+        write_session_params_file(out, params_yaml)
     return out
 
 
@@ -54,13 +56,9 @@ def gait_params_yaml(**gait_params) -> str:
     unknown = sorted(set(gait_params) - set(GAIT_DEFAULTS))
     if unknown:
         raise ValueError(f"not gait_node parameters: {', '.join(unknown)}")
-    nested: dict = {}
-    for name, value in {**GAIT_DEFAULTS, **gait_params}.items():  # "balance.sway" -> balance: {sway: ...}
-        *groups, leaf = name.split(".")
-        level = nested
-        for group in groups:
-            level = level.setdefault(group, {})
-        level[leaf] = value
+    from morphoarms_ros.config import nested_params
+
+    nested = nested_params({**GAIT_DEFAULTS, **gait_params})
     return ("# Parameters this session was recorded with, applied over config/ by both "
             "replay modes.\n" + yaml.safe_dump({"gait_node": {"ros__parameters": nested}}))
 
