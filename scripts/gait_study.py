@@ -102,4 +102,8 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    try:
+        sys.exit(main())
+    except KeyboardInterrupt:
+        print("gait_study.py: interrupted; nothing written", file=sys.stderr)
+        sys.exit(130)
