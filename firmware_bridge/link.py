@@ -38,6 +38,9 @@ from firmware_bridge.params import SERVO_SPEED_PARAMS, ParamSpec, defaults
 from firmware_bridge.servo import KIND_MODELS, TicksCalibration, load_models
 
 PROFILES = ("morphogear", "ticks")
+#: An unanswered frame is overdue after ``reply_timeout`` and counted missing after this
+#: many reply timeouts (or as soon as a later frame's answer passes it).
+LATE_REPLY_FACTOR = 10
 DEFAULT_PORT = "/dev/serial/by-id/usb-Silicon_Labs_CP2102_USB_to_UART_Bridge_Controller_0001-if00-port0"
 
 
@@ -59,7 +62,8 @@ def _table() -> list[ParamSpec]:
         _spec("port", DEFAULT_PORT, "pyserial URL or device path (loop://, /dev/ttyUSB0, a pty)"),
         _spec("baud", morphogear.BAUD, "baud rate", (1200, 4_000_000)),
         _spec("write_rate", 50.0, "most goal updates per second (latest goal wins)", (0.1, 1000.0)),
-        _spec("reply_timeout", 0.1, "seconds after which an unanswered frame counts as missing",
+        _spec("reply_timeout", 0.1, "seconds after which an unanswered frame is overdue (the "
+                                    "link shows stale; an answer after it counts late)",
               (0.001, 10.0)),
         _spec("stale_reconnect", 2.0, "seconds of firmware silence (while frames are unanswered) "
                                       "before the port is reopened; 0 never", (0.0, 60.0)),
@@ -187,6 +191,8 @@ class BridgeStats:
     frames_sent: int = 0
     frames_acknowledged: int = 0
     replies_missing: int = 0
+    #: Answers that came after ``reply_timeout``: the firmware was slow, not gone.
+    replies_late: int = 0
     checksum_errors: int = 0
     bytes_discarded: int = 0
     reconnects: int = 0
@@ -367,7 +373,9 @@ class BridgeCore:
         return b"".join(self.due_frames(t))
 
     def silent_for(self, t: float) -> float:
-        """Seconds since the oldest frame sent after the last reply (0 if all answered)."""
+        """Seconds the firmware has said nothing while frames wait for its answer: since
+        its latest reply, or since the first frame sent after a quiet spell (0 if all
+        answered). A late reply is a reply: the firmware is slow, not gone."""
         return 0.0 if self._unanswered_since is None else t - self._unanswered_since
 
     @property
@@ -490,7 +498,9 @@ class BridgeCore:
             self._unanswered_since = t
 
     def _expire(self, t: float) -> None:
-        timeout = self.config["reply_timeout"]
+        # An overdue frame may still be answered (a loaded host reads late), so it is kept
+        # for pairing until LATE_REPLY_FACTOR reply timeouts have passed.
+        timeout = LATE_REPLY_FACTOR * self.config["reply_timeout"]
         fifo = self._fifo
         while fifo and t - fifo[0].t > timeout:
             fifo.popleft()
@@ -502,13 +512,18 @@ class BridgeCore:
     def _acknowledged(self, sent: _Sent, t: float) -> None:
         self.stats.frames_acknowledged += 1
         self.stats.last_round_trip = t - sent.t
+        if t - sent.t > self.config["reply_timeout"]:
+            self.stats.replies_late += 1
         self.recent_acks.append((sent.cmd, sent.t, t))
-        pending = [*self._fifo, *self._outstanding.values()]
-        self._unanswered_since = min(s.t for s in pending) if pending else None
+        self._heard_from_firmware(t)
+
+    def _heard_from_firmware(self, t: float) -> None:
+        self._unanswered_since = t if (self._fifo or self._outstanding) else None
 
     def _on_morphogear_reply(self, frame: Frame, t: float) -> None:
         fifo = self._fifo
         if not fifo:
+            self._heard_from_firmware(t)
             return
         # The host of today does not check CMD; we pair with the oldest frame of that
         # command (frames before it count as missing), else with the oldest frame.
@@ -536,7 +551,8 @@ class BridgeCore:
         status = ticks.parse_status(frame)
         sent = self._outstanding.pop(status.ack_seq, None)
         if sent is None:
-            return  # a late answer to a frame already counted missing
+            self._heard_from_firmware(t)  # an answer to a frame already counted missing
+            return
         # Replies come in order: frames sent before this one and still unanswered are lost.
         for seq in [s for s, other in self._outstanding.items() if other.t < sent.t]:
             del self._outstanding[seq]

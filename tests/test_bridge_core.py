@@ -257,3 +257,45 @@ def test_morphogear_loads_become_newton_metres_through_the_stall_torque():
     assert math.isnan(effort["front_shoulder"]) and len(values.effort) == len(values.names)
     for name, value in effort.items():
         assert math.isnan(value) or abs(value) <= stall_torques()[name]
+
+
+@pytest.mark.parametrize("profile", ["morphogear", "ticks"])
+def test_late_replies_are_late_not_missing_and_the_link_is_not_silent(profile):
+    """A loaded host reads the firmware's answers 0.3 s late (reply_timeout 0.1 s): every
+    answer pairs with its own frame and counts late, none counts missing, and the firmware
+    is never silent for longer than the gap between its answers."""
+    core = BridgeCore(profile, CONFIG)
+    sim = Stm32Sim(profile, faults=SimFaults(delay=0.3))
+    for frame in core.startup(0.0):
+        sim.receive(frame, 0.0)
+    run(core, sim, 0.0, 1.5)
+    pose = stance_pose()
+    t, longest_silence = 1.5, 0.0
+    for step in range(100):  # a goal every 20 ms for 2 s
+        core.set_goals(dict(pose, front_shoulder=0.002 * step), t)
+        run(core, sim, t, t + 0.02)
+        t += 0.02
+        if step >= 20:  # the goal stream's answers arrive (0.3 s = 15 goals behind)
+            longest_silence = max(longest_silence, core.silent_for(t))
+    stats = core.stats
+    assert stats.replies_missing == 0
+    assert stats.replies_late == stats.frames_acknowledged >= 80
+    assert stats.last_round_trip == pytest.approx(0.3, abs=0.006)
+    assert longest_silence < 0.05, longest_silence
+    assert core.silent_for(t) < CONFIG["stale_reconnect"]
+    if profile == "morphogear":  # the acknowledged goal is the one sent 0.3 s before
+        assert core.joint_positions["front_shoulder"] == pytest.approx(0.002 * 84, abs=0.0021)
+
+
+@pytest.mark.parametrize("profile", ["morphogear", "ticks"])
+def test_a_silent_firmware_is_silent_from_its_last_answer(profile):
+    core = BridgeCore(profile, CONFIG)
+    sim = Stm32Sim(profile)
+    for frame in core.startup(0.0):
+        sim.receive(frame, 0.0)
+    run(core, sim, 0.0, 2.0)
+    sim.faults.silent = True
+    core.set_goals(dict(stance_pose(), front_shoulder=0.1), 2.0)
+    run(core, sim, 2.0, 4.5)
+    assert core.silent_for(4.5) == pytest.approx(2.5, abs=0.05)
+    assert core.stats.replies_missing >= 1  # the goal frame, unanswered for 10 timeouts

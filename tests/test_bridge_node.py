@@ -144,9 +144,12 @@ def test_injected_faults_are_counted(ros_context, tmp_path):
         assert wait_for(lambda: stats.replies_missing >= 6 and stats.checksum_errors >= 1, 3)
         assert stats.bytes_discarded > 0
         with runner.lock:
-            runner.sim.faults = SimFaults(delay=0.2)  # later than reply_timeout
-        missing = stats.replies_missing
-        assert wait_for(lambda: stats.replies_missing >= missing + 3, 3)
+            runner.sim.faults = SimFaults(delay=0.2)  # later than reply_timeout: late, not lost
+        missing, late = stats.replies_missing, stats.replies_late
+        assert wait_for(lambda: stats.replies_late >= late + 10, 3)
+        assert stats.replies_missing - missing < stats.replies_late - late
+        assert wait_for(lambda: any(v.key == "replies_late" and int(v.value) >= late + 10
+                                    for d in probe.diagnostics for v in d.status[0].values), 3)
         with runner.lock:
             runner.sim.faults = SimFaults(silent=True)
         assert wait_for(lambda: node.link_state == BridgeStatus.STALE, 3)

@@ -143,7 +143,8 @@ class SerialBridgeNode(Node):
                                bytes_discarded=stats.bytes_discarded, reconnects=stats.reconnects,
                                goals_rejected=stats.goals_rejected,
                                last_round_trip=float(stats.last_round_trip))
-            extra = {"firmware_rejected": stats.firmware_rejected,
+            extra = {"replies_late": stats.replies_late,
+                     "firmware_rejected": stats.firmware_rejected,
                      "firmware_rx_errors": stats.firmware_rx_errors,
                      "watchdog_trips": stats.watchdog_trips,
                      "loads_out_of_range": stats.loads_out_of_range,
