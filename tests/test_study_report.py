@@ -288,3 +288,21 @@ def test_files_that_are_not_bags_are_listed_not_fatal(study, capsys):
     assert any("notes.txt: is not a bag; not used" in n for n in notes)
     assert any("README: is not a participant's folder" in n for n in notes)
     assert len(json.loads((study / "report" / "report.json").read_text())["table1"]["sessions"]) == 4
+
+
+def test_a_cut_short_bag_is_partial_data(study, capsys):
+    """A session whose recording never finished (its recorder's marker left behind) is
+    measured as far as it goes, but only with --allow-missing, and the notes say so."""
+    from morphoarms_ros.session.bags import RECORDING_MARKER
+
+    bag = study / "sessions" / "P02" / "bag"
+    (bag / RECORDING_MARKER).write_text("")
+    _fails_with(capsys, ["study", "report", str(study)], f"{bag}: its recording never finished")
+    assert not (study / "report").exists()
+    assert morphoarms(["study", "report", str(study), "--allow-missing"]) == 0
+    out = capsys.readouterr().out
+    assert "covers only what was recorded" in out or "cover only what was recorded" in out
+    data = json.loads((study / "report" / "report.json").read_text())
+    assert [s["participant"] for s in data["table1"]["sessions"]].count("P02") == 1
+    assert any(str(bag) in n and "cover only what was recorded" in n for n in data["notes"])
+    assert "cover only what was recorded" in (study / "report" / "report.md").read_text()

@@ -157,6 +157,7 @@ def bag_metrics(replay: bool = False):
 
 def run_report(args) -> int:
     from morphoarms_ros.outputs import OutputError, check_folder, output_folder
+    from morphoarms_ros.session.bags import cut_short
     from morphoarms_ros.study.problems import StudyInputError
     from morphoarms_ros.study.report import write_report
     from morphoarms_ros.study.scoring import summary_lines
@@ -172,7 +173,7 @@ def run_report(args) -> int:
         return _fail(exc)
     try:
         study = load_study(args.folder, bag_metrics(args.replay), args.allow_missing,
-                           args.tlx_100, args.ueq_suspicious_at)
+                           args.tlx_100, args.ueq_suspicious_at, incomplete_of=cut_short)
         # built in a temporary sibling and swapped in whole: a failure or Ctrl-C leaves
         # the old report (or none), never a mix of the two runs
         with output_folder(target, "--out") as building:

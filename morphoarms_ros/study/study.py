@@ -72,11 +72,13 @@ def session_bags(folder: Path) -> tuple[list[Path], list[Path]]:
 
 
 def load_study(folder: str | Path, metrics_of: MetricsFunction, allow_missing: bool = False,
-               scale_100: bool = False, ueq_suspicious_at: int | None = None) -> Study:
+               scale_100: bool = False, ueq_suspicious_at: int | None = None,
+               incomplete_of: Callable[[Path], str | None] = lambda bag: None) -> Study:
     """Read, check and measure a study folder. Raises StudyInputError listing every problem;
     with ``allow_missing`` the ones that only leave data out (blank answers, a participant
-    without sessions or without answers, an unreadable bag) become ``study.notes``. Files in
-    sessions/ that are not bags are listed in the notes, never an error."""
+    without sessions or without answers, an unreadable bag, a bag whose recording was cut
+    short: ``incomplete_of`` says why, or None) become ``study.notes``. Files in sessions/
+    that are not bags are listed in the notes, never an error."""
     folder = Path(folder)
     if not folder.is_dir():
         raise StudyInputError([Problem(str(folder), "no such study folder (make one with "
@@ -94,6 +96,10 @@ def load_study(folder: str | Path, metrics_of: MetricsFunction, allow_missing: b
             except SessionUnreadable as exc:
                 partial.append(Problem(str(bag), f"unreadable bag: {exc}"))
                 continue
+            incomplete = incomplete_of(bag)
+            if incomplete:
+                partial.append(Problem(str(bag), f"{incomplete}: its figures cover only what "
+                                                 "was recorded"))
             label = participant if len(bags) == 1 else f"{participant}/{bag.name}"
             rows.append(SessionRow(participant, str(bag.relative_to(folder)), source, metrics,
                                    label))
