@@ -315,14 +315,23 @@ class _Pty:
     path: str
 
 
+#: Where a simulator on a pty appends one line per frame it receives: the monotonic time
+#: it read the frame (CLOCK_MONOTONIC, the same in every process) and its command byte.
+#: For latency measurements across processes (benchmarks/bench_latency.py); unset: none.
+FRAME_LOG_ENV = "MORPHOARMS_SIM_FRAME_LOG"
+
+
 class PtySimulator:
     """Serve a :class:`Stm32Sim` on a pty pair; ``path`` is what the bridge opens (the
     symlink when ``link`` is given). ``vanish(seconds)`` closes the pair and opens a new
-    one afterwards, as an unplugged and replugged USB adapter does."""
+    one afterwards, as an unplugged and replugged USB adapter does. ``frame_log`` (default
+    $MORPHOARMS_SIM_FRAME_LOG): a file to append each received frame's time and command to."""
 
     def __init__(self, sim: Stm32Sim, link: str | None = None, clock=time.monotonic,
-                 replace_link: bool = False):
+                 replace_link: bool = False, frame_log: str | None = None):
         self.sim = sim
+        frame_log = frame_log if frame_log is not None else os.environ.get(FRAME_LOG_ENV, "")
+        self._frame_log = open(frame_log, "a", buffering=1) if frame_log else None
         self.link = link
         # Only a symlink found at ``link`` on start may be replaced, and only if asked;
         # afterwards only the symlink this simulator made (never someone else's path).
@@ -423,7 +432,11 @@ class PtySimulator:
                 except (BlockingIOError, OSError):
                     data = b""
                 if data:
-                    self.sim.receive(data, now)
+                    frames = self.sim.receive(data, now)
+                    if self._frame_log is not None:
+                        read_at = time.monotonic()
+                        self._frame_log.write("".join(f"{read_at:.6f} {frame.cmd}\n"
+                                                      for frame in frames))
             out = self.sim.output(now)
             if out:
                 try:
@@ -452,6 +465,9 @@ class PtySimulator:
             self._thread.join(timeout=5)
         with self.lock:
             self._close()
+            if self._frame_log is not None:
+                self._frame_log.close()
+                self._frame_log = None
 
     def __enter__(self) -> "PtySimulator":
         return self.start()
