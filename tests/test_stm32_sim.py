@@ -118,3 +118,22 @@ def test_pty_serves_vanishes_and_comes_back(tmp_path):
                 data += transport.read()
             assert data == bytes.fromhex("ffff0206f7")
     assert not os.path.lexists(link)
+
+
+def test_the_frame_log_has_each_frame_read_with_its_time_and_command(tmp_path, monkeypatch):
+    from firmware_bridge.stm32_sim import FRAME_LOG_ENV
+
+    log = tmp_path / "frames.log"
+    monkeypatch.setenv(FRAME_LOG_ENV, str(log))
+    before = time.monotonic()
+    with PtySimulator(Stm32Sim("morphogear"), link=str(tmp_path / "tty")) as runner:
+        with Transport(runner.path, timeout=0.2) as transport:
+            transport.open()
+            transport.write(morphogear.encode_frame(morphogear.TORQUE_ENABLE)
+                            + morphogear.encode_frame(morphogear.READ_TORQUES))
+            deadline = time.monotonic() + 10
+            while runner.sim.counts.received < 2 and time.monotonic() < deadline:
+                time.sleep(0.01)
+    lines = [line.split() for line in log.read_text().splitlines()]
+    assert [int(cmd) for _, cmd in lines] == [morphogear.TORQUE_ENABLE, morphogear.READ_TORQUES]
+    assert all(before <= float(t) <= time.monotonic() for t, _ in lines)
