@@ -432,9 +432,9 @@ class PtySimulator:
                 except (BlockingIOError, OSError):
                     data = b""
                 if data:
+                    read_at = time.monotonic()  # before the twin's physics catches up
                     frames = self.sim.receive(data, now)
                     if self._frame_log is not None:
-                        read_at = time.monotonic()
                         self._frame_log.write("".join(f"{read_at:.6f} {frame.cmd}\n"
                                                       for frame in frames))
             out = self.sim.output(now)
