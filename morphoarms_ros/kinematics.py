@@ -157,6 +157,41 @@ def inverse_kinematics(limb: str, target: Point | tuple[float, float, float],
     return min(solutions, key=lambda s: sum((p - q) ** 2 for p, q in zip(s, reference)))
 
 
+def inverse_kinematics_many(limb: str, targets, geometry: LimbGeometry,
+                            near: LimbAngles | tuple[float, float, float]):
+    """:func:`inverse_kinematics` (no limits) of many targets at once: an (N, 3) array of
+    tips in the body frame -> an (N, 3) array of (shoulder, upper arm, forearm), the same
+    choice of solution for each. A target it cannot reach raises the IKError that
+    :func:`inverse_kinematics` gives for the first such target."""
+    import numpy as np
+
+    targets = np.asarray(targets, dtype=float)
+    base = shoulder_position(limb, geometry)
+    dx, dy, dz = targets[:, 0] - base.x, targets[:, 1] - base.y, targets[:, 2] - base.z
+    horizontal = np.hypot(dx, dy)
+    a, b = geometry.upper_arm, geometry.forearm
+    candidates, usable = [], []
+    for side in (1.0, -1.0):
+        heading = np.arctan2(dy, dx) - LIMB_DIRECTIONS[limb] + (0.0 if side > 0 else math.pi)
+        shoulder = np.arctan2(np.sin(heading), np.cos(heading))
+        reach = side * horizontal - geometry.shoulder_link
+        cos_elbow = (reach * reach + dz * dz - a * a - b * b) / (2 * a * b)
+        ok = (cos_elbow >= -1.0 - 1e-12) & (cos_elbow <= 1.0 + 1e-12)
+        elbow = np.arccos(np.clip(cos_elbow, -1.0, 1.0))
+        for fore in (-elbow, elbow):
+            upper = np.arctan2(dz, reach) - np.arctan2(b * np.sin(fore), a + b * np.cos(fore))
+            candidates.append(np.stack([shoulder, np.arctan2(np.sin(upper), np.cos(upper)), fore], 1))
+            usable.append(ok)
+    usable = np.stack(usable)
+    bad = ~np.isfinite(targets).all(1) | (horizontal < 1e-9) | ~usable.any(0)
+    if bad.any():
+        inverse_kinematics(limb, tuple(targets[int(np.argmax(bad))]), geometry, None, near)
+    solutions = np.stack(candidates)                       # (4, N, 3)
+    distance = ((solutions - np.asarray(tuple(near), dtype=float)) ** 2).sum(2)
+    choice = np.where(usable, distance, np.inf).argmin(0)  # the first of equals, as min()
+    return solutions[choice, np.arange(len(targets))]
+
+
 def lift_compensation(theta_tilde: float, theta1_init: float, upper_arm: float,
                       shoulder_link: float = 0.0) -> float:
     """xi (radians): how much further down the upper arm turns (the forearm turning back

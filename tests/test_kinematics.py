@@ -118,3 +118,29 @@ def test_theta_tilde():
     assert theta_tilde(-math.pi / 6, math.pi / 6) == 0.0
     assert theta_tilde(0.0, math.pi / 6) == pytest.approx(math.pi / 6)
     assert theta_tilde(0.1, math.pi / 6) == pytest.approx(math.pi / 6 - 0.1)
+
+
+@pytest.mark.parametrize("limb", LIMBS)
+def test_ik_of_many_targets_at_once_equals_ik_of_each(limb):
+    """The planner's limit check and speed bound solve 257 targets per curve at once; each
+    must be the solution (and the choice of elbow) of the one-target IK."""
+    import numpy as np
+
+    from morphoarms_ros.kinematics import inverse_kinematics_many
+
+    rng = np.random.default_rng(7)
+    angles = np.column_stack([rng.uniform(-1.2, 1.2, 200), rng.uniform(-1.4, 0.6, 200),
+                              rng.uniform(-2.6, -0.2, 200)])
+    targets = np.array([tuple(forward_kinematics(limb, a, GEOMETRY)) for a in angles])
+    near = (0.1, -0.5, -1.0)
+    many = inverse_kinematics_many(limb, targets, GEOMETRY, near)
+    for target, solved in zip(targets, many):
+        assert tuple(solved) == pytest.approx(
+            tuple(inverse_kinematics(limb, tuple(target), GEOMETRY, None, near)), abs=1e-12)
+    far = targets.copy()
+    far[57] = (5.0, 5.0, 0.0)
+    with pytest.raises(IKError, match="out of reach") as many_error:
+        inverse_kinematics_many(limb, far, GEOMETRY, near)
+    with pytest.raises(IKError) as one_error:
+        inverse_kinematics(limb, tuple(far[57]), GEOMETRY, None, near)
+    assert str(many_error.value) == str(one_error.value)

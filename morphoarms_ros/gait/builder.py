@@ -3,13 +3,14 @@ each move starting where the last one ended, then timed within the servos' speed
 from __future__ import annotations
 
 import math
-from typing import Callable, Iterable, Mapping
+from typing import Callable, Iterable, Mapping, Sequence
 
-from firmware_bridge.joints import LIMB_KINDS, LIMBS, STANCE, joint_name
+from firmware_bridge.joints import JOINT_NAMES, LIMB_KINDS, LIMBS, STANCE, joint_name
 from morphoarms_ros.gait.config import GaitConfig
 from morphoarms_ros.gait.trajectory import Path, PlanError, Trajectory, Vector, timed, to_vector
 from morphoarms_ros.kinematics import (LIMB_DIRECTIONS, IKError, forward_kinematics,
-                                       inverse_kinematics, lift_compensation, limb_angles,
+                                       inverse_kinematics, inverse_kinematics_many,
+                                       lift_compensation, limb_angles,
                                        straight_line_compensation, theta_tilde)
 
 #: Leading limb of each step direction (the walking directions are along the limbs).
@@ -108,8 +109,11 @@ class Builder:
         self.pose = new
 
     def curve(self, end_changes: Mapping[str, float], fn: Callable[[float], Mapping[str, float]],
-              label: str, time_factor: float = 1.0) -> None:
-        """A curved path: ``fn(s)`` gives the changing joints, the rest hold."""
+              label: str, time_factor: float = 1.0,
+              fn_many: Callable[[Sequence[float]], Mapping[str, Sequence[float]]] | None = None
+              ) -> None:
+        """A curved path: ``fn(s)`` gives the changing joints, the rest hold; ``fn_many``
+        (optional) gives them for an array of s at once, {joint: values}."""
         base = dict(self.pose)
         before = to_vector(base)
 
@@ -118,9 +122,18 @@ class Builder:
             point.update(fn(s))
             return to_vector(point)
 
+        many = None
+        if fn_many is not None:
+            def many(ss: Sequence[float]):
+                import numpy as np
+
+                columns = fn_many(ss)
+                return np.stack([np.asarray(columns[name], dtype=float) if name in columns
+                                 else np.full(len(ss), base[name]) for name in JOINT_NAMES], 1)
+
         self.pose.update(end_changes)
         self.paths.append(Path(before, to_vector(self.pose), curve=at, label=label,
-                               time_factor=time_factor))
+                               time_factor=time_factor, curve_many=many))
 
     def lifted(self, limb: str, shoulder: float | None = None) -> dict[str, float]:
         changes = {j(limb, "upper_arm"): self.config["lift.upper_arm"],
@@ -242,13 +255,28 @@ class Builder:
                 changes.update(limb_goals(l, angles))
             return changes
 
+        def at_many(ss):
+            import numpy as np
+
+            ss = np.asarray(ss, dtype=float)
+            columns = {}
+            for l, p in feet.items():
+                targets = np.stack([p.x - ss * offset[0], p.y - ss * offset[1],
+                                    np.full(len(ss), p.z)], 1)
+                angles = inverse_kinematics_many(l, targets, geometry, start[l])
+                for index, kind in enumerate(LIMB_KINDS):
+                    values = angles[:, index]
+                    values[ss >= 1.0] = final[j(l, kind)]
+                    columns[j(l, kind)] = values
+            return columns
+
         final = {}
         for l, p in feet.items():
             final.update(self._ik(l, (p.x - offset[0], p.y - offset[1], p.z)))
         for l, exact in (end or {}).items():
             final.update(exact)  # the pose the move is meant to end in, not its IK round-off
         self.curve(final, lambda s: final if s >= 1.0 else at(s), label,
-                   time_factor=self.config["balance.sway_time_factor"])
+                   time_factor=self.config["balance.sway_time_factor"], fn_many=at_many)
 
     def all_to_stance(self, order: tuple[str, ...] | None = None) -> None:
         """Every limb back to stance one at a time (the initial position); a limb already

@@ -8,6 +8,8 @@ import math
 from dataclasses import dataclass
 from typing import Callable, Iterator, Mapping, Sequence
 
+import numpy as np  # at import, not on the first command (about 0.1 s)
+
 from firmware_bridge.joints import JOINT_NAMES, JointLimits, LimitError
 
 Vector = tuple[float, ...]
@@ -44,6 +46,9 @@ class Path:
     end: Vector
     curve: Callable[[float], Vector] | None = None
     label: str = ""
+    #: The curve at many s at once (an array of s -> an (N, 16) array), where one call is
+    #: much cheaper than N: the limit check and the speed bound sample CURVE_SAMPLES + 1.
+    curve_many: Callable[[Sequence[float]], Sequence[Sequence[float]]] | None = None
     #: Multiplies the path's share of its trajectory's time (timed()).
     time_factor: float = 1.0
     #: A path that must take this long (s), unless the servos' speed needs longer; the
@@ -61,8 +66,12 @@ class Path:
         return tuple(b - a for a, b in zip(self.start, self.end))
 
     @functools.cached_property
-    def _curve_points(self) -> list[Vector]:
-        return [self.curve(i / CURVE_SAMPLES) for i in range(CURVE_SAMPLES + 1)]
+    def _curve_points(self):
+        """The curve at s = i / CURVE_SAMPLES, i = 0 .. CURVE_SAMPLES: a (257, 16) array."""
+        if self.curve_many is not None:
+            return np.asarray(self.curve_many(np.arange(CURVE_SAMPLES + 1) / CURVE_SAMPLES),
+                              dtype=float)
+        return np.array([self.curve(i / CURVE_SAMPLES) for i in range(CURVE_SAMPLES + 1)])
 
     def path_speed(self, speed_limits: Sequence[float] | None = None) -> float:
         """max |dq/ds| over joints and s (exact for a line, sampled for a curve); with
@@ -70,20 +79,20 @@ class Path:
         scale = [1.0] * len(self.start) if speed_limits is None else [1.0 / v for v in speed_limits]
         if self.curve is None:
             return max(abs(b - a) * k for a, b, k in zip(self.start, self.end, scale))
-        points = self._curve_points
-        peak = 0.0
-        for p, q in zip(points, points[1:]):
-            peak = max(peak, max(abs(b - a) * k for a, b, k in zip(p, q, scale)) * CURVE_SAMPLES)
-        return peak * CURVE_SPEED_MARGIN
+        steps = np.abs(np.diff(self._curve_points, axis=0)) * np.asarray(scale)
+        return float(steps.max()) * CURVE_SAMPLES * CURVE_SPEED_MARGIN
 
     def check(self, limits: JointLimits) -> None:
         """Raise LimitError if any point of the path leaves the limits (a line is inside
         if its ends are; a curve is checked at its samples)."""
-        points = [self.start, self.end] if self.curve is None else self._curve_points
-        for index, name in enumerate(JOINT_NAMES):
-            values = [point[index] for point in points]
-            limits.check(name, min(values))
-            limits.check(name, max(values))
+        if self.curve is None:
+            lows, highs = map(min, zip(self.start, self.end)), map(max, zip(self.start, self.end))
+        else:
+            points = self._curve_points
+            lows, highs = points.min(0).tolist(), points.max(0).tolist()
+        for name, low, high in zip(JOINT_NAMES, lows, highs):
+            limits.check(name, low)
+            limits.check(name, high)
 
     def is_still(self) -> bool:
         return self.curve is None and self.path_speed() < 1e-12

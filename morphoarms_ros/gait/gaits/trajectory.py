@@ -15,11 +15,14 @@ from __future__ import annotations
 import math
 from typing import Mapping
 
-from firmware_bridge.joints import LIMBS, STANCE
+import numpy as np
+
+from firmware_bridge.joints import JOINT_NAMES, LIMBS, STANCE
 from morphoarms_ros.gait.builder import Builder, limb_goals, step_limbs
 from morphoarms_ros.gait.config import GaitConfig
 from morphoarms_ros.gait.trajectory import Path, PlanError, Trajectory, to_pose, to_vector
-from morphoarms_ros.kinematics import IKError, LIMB_DIRECTIONS, inverse_kinematics, shoulder_position
+from morphoarms_ros.kinematics import (IKError, LIMB_DIRECTIONS, inverse_kinematics,
+                                       inverse_kinematics_many, shoulder_position)
 
 #: Per role: (direction the path is run in, phase at the cycle's start). The opposite
 #: limbs share their ground strokes (leading with trailing, right with left), so that two
@@ -50,6 +53,17 @@ class FootPath:
         centre, radius = (self.far + self.near) / 2, (self.far - self.near) / 2
         return centre + radius * math.cos(phi), self.depth - self.height * math.sin(phi)
 
+    def at_many(self, u):
+        """:meth:`at` of an array of u: (reach, depth) arrays."""
+        u = np.mod(u, 1.0)
+        stroke = u < 0.5
+        phi = math.pi * (1.0 - (u - 0.5) / 0.5)
+        centre, radius = (self.far + self.near) / 2, (self.far - self.near) / 2
+        reach = np.where(stroke, self.far - (self.far - self.near) * (u / 0.5),
+                         centre + radius * np.cos(phi))
+        depth = np.where(stroke, self.depth, self.depth - self.height * np.sin(phi))
+        return reach, depth
+
 
 def _roles(word: str) -> dict[str, str]:
     leading, trailing, _ = step_limbs(word)
@@ -77,6 +91,19 @@ def plan_step(config: GaitConfig, word: str, start: Mapping[str, float]) -> Traj
         except IKError as exc:
             raise PlanError(f"trajectory gait: {exc}") from None
 
+    def angles_many(limb: str, u, near):
+        """:func:`angles` of an array of u: an (N, 3) array."""
+        reach, depth = path.at_many(u)
+        base = shoulder_position(limb, geometry)
+        heading = LIMB_DIRECTIONS[limb]
+        horizontal = geometry.shoulder_link + reach
+        targets = np.stack([base.x + horizontal * math.cos(heading),
+                            base.y + horizontal * math.sin(heading), -depth], 1)
+        try:
+            return inverse_kinematics_many(limb, targets, geometry, near)
+        except IKError as exc:
+            raise PlanError(f"trajectory gait: {exc}") from None
+
     def phase(limb: str, tau: float) -> float:
         direction, offset = PHASES[roles[limb]]
         return direction * tau + offset
@@ -96,11 +123,23 @@ def plan_step(config: GaitConfig, word: str, start: Mapping[str, float]) -> Traj
             point.update(limb_goals(limb, angles(limb, phase(limb, tau), near[limb])))
         return to_vector(point)
 
+    def cycle_many(taus):
+        """:func:`cycle_at` of an array of tau: an (N, 16) array (every joint of the pose
+        is a limb joint or a gripper, which holds)."""
+        taus = np.asarray(taus, dtype=float)
+        columns = {}
+        for limb in LIMBS:
+            limb_angles_ = angles_many(limb, phase(limb, taus), near[limb])
+            for index, kind in enumerate(("shoulder", "upper_arm", "forearm")):
+                columns[f"{limb}_{kind}"] = limb_angles_[:, index]
+        return np.stack([columns[name] if name in columns else np.full(len(taus), b.pose[name])
+                         for name in JOINT_NAMES], 1)
+
     cycle_time = config["trajectory.cycle_time"] * config["time_scale"]
     for k in range(int(config["trajectory.cycles"])):
         before = to_vector(b.pose)
         b.paths.append(Path(before, cycle_at(1.0), curve=cycle_at, label=f"cycle {k + 1}",
-                            fixed_time=cycle_time))
+                            fixed_time=cycle_time, curve_many=cycle_many))
         b.pose = to_pose(cycle_at(1.0))
     b.all_to_stance()
     return b.trajectory(word, 0.0)  # the moves onto the path and back at the servos' speed
