@@ -86,3 +86,17 @@ def test_rclpy_and_the_interfaces_are_importable_here():
     skip, if set-up left it broken; this says so in one place."""
     import rclpy  # noqa: F401
     from morphoarms_msgs.msg import GestureCommand  # noqa: F401
+
+
+def test_a_core_replay_does_not_import_scipy():
+    """scipy.spatial takes most of a second to import and a core replay needs none of it
+    (the mocap frame's set-up imports it when it runs): start-up is part of every replay."""
+    bag = Path(__file__).resolve().parent.parent / "data" / "demo_session" / "bag"
+    code = ("import sys\n"
+            "from morphoarms_ros.cli import main\n"
+            f"assert main(['replay', {str(bag)!r}, '--quiet']) == 0\n"
+            "print(sorted(m for m in sys.modules if m.split('.')[0] == 'scipy')[:3])\n")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                            timeout=300)
+    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
+    assert result.stdout.strip().splitlines()[-1] == "[]"

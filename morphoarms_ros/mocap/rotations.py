@@ -11,9 +11,6 @@ from __future__ import annotations
 import math
 from typing import Sequence
 
-import numpy as np
-from scipy.spatial.transform import Rotation
-
 from morphoarms_ros.mocap.samples import Quat, Vec3
 
 Matrix = tuple[Vec3, Vec3, Vec3]
@@ -64,6 +61,11 @@ def frame_rotation(axis_rows: Sequence[Sequence[float]], rotation_rpy_deg: Seque
     """The rotation R = Rz(yaw) Ry(pitch) Rx(roll) . axis_rows as (matrix, quaternion).
 
     Raises ValueError when ``axis_rows`` mirrors space (determinant -1)."""
+    # Imported here: scipy.spatial takes most of a second to import, and a replay, which
+    # only bounds the poses' distance, should not wait for it.
+    import numpy as np
+    from scipy.spatial.transform import Rotation
+
     mapping = np.asarray(axis_rows, dtype=float)
     if np.linalg.det(mapping) < 0:
         raise ValueError("mirrors the space (a left-handed frame)")
