@@ -53,7 +53,7 @@ def write_session(folder: Path, length: float, storage: str) -> Path:
 
 def bench_read(bag: Path, repeats: int) -> dict[str, float]:
     from morphoarms_ros.session.bags import SessionBag
-    from morphoarms_ros.session.core_replay import decode_pose_fast
+    from morphoarms_ros.mocap.pose_cdr import decode_pose_fast
 
     raw, fast, full = [], [], []
     count = 0

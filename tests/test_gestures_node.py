@@ -92,6 +92,9 @@ def test_gesture_node_end_to_end(ros_context):
         assert (command.hand, command.command, command.mode) == (
             GestureCommand.RIGHT, "step_forward", GaitStatus.LOCOMOTION)
         assert command.displacement.x == pytest.approx(0.26)
+        # It carries the stamp and frame of the pose that fired it.
+        assert command.header.frame_id == "operator"
+        assert 0 < Time.from_msg(command.header.stamp).nanoseconds * 1e-9 < operator.t
 
         # The hand state shows the excursion while the hand is held out.
         operator.send("right", (0.3, -0.46, 1.0), 0.3)  # -y mirrored to +y: step_left
@@ -136,3 +139,23 @@ def test_gesture_node_end_to_end(ros_context):
         operator.send("right", (float("nan"), 0.0, 1.0), 0.1)
         assert wait_for(lambda: gesture.rejected_poses >= 5)
         assert len(operator.commands) == before
+
+
+@pytest.mark.parametrize("frame_id", ["", "o", "operator", "left_glove_frame", "wörld"])
+def test_the_node_reads_a_pose_from_its_bytes_as_rclpy_deserialises_it(frame_id):
+    """gesture_node takes poses as CDR bytes (decode_pose_stamped); the fields must be
+    rclpy's for every frame length (it moves the position's alignment)."""
+    from rclpy.serialization import serialize_message
+
+    from morphoarms_ros.mocap.pose_cdr import decode_pose_fast, decode_pose_stamped
+
+    msg = PoseStamped()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = 1_765_000_123, 456_789_012
+    msg.header.frame_id = frame_id
+    msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = 0.1, -2.5e-3, 1.25
+    msg.pose.orientation.w = 1.0
+    raw = serialize_message(msg)
+    assert decode_pose_stamped(raw) == (1_765_000_123, 456_789_012, frame_id, (0.1, -2.5e-3, 1.25))
+    assert decode_pose_fast(raw) == (1_765_000_123_456_789_012, (0.1, -2.5e-3, 1.25))
+    assert decode_pose_stamped(raw[:-1]) is None  # cut short: deserialised instead
+    assert decode_pose_stamped(b"\x01" * 3) is None

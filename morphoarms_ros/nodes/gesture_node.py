@@ -9,16 +9,19 @@ from __future__ import annotations
 
 import sys
 
+from builtin_interfaces.msg import Time as TimeMsg
 from geometry_msgs.msg import PoseStamped, Vector3
 from morphoarms_msgs.msg import GaitStatus, GestureCommand, HandState
 from morphoarms_msgs.srv import CalibrateNeutral
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, qos_profile_sensor_data
+from rclpy.serialization import deserialize_message
 from rclpy.time import Time
 
 from morphoarms_ros import topics
 from morphoarms_ros.gestures import (GESTURE_PARAMETERS, HANDS, STATE_PERIOD, GestureConfig,
                                      GestureRecognizer, GestureStage)
+from morphoarms_ros.mocap.pose_cdr import decode_pose_stamped
 from morphoarms_ros.node_runtime import run_node
 from morphoarms_ros.ros_params import declare_parameters, on_parameters_changed
 from morphoarms_ros.vocabulary import Hand, Mode
@@ -41,9 +44,10 @@ class GestureNode(Node):
         self._commands = self.create_publisher(GestureCommand, topics.GESTURE_COMMANDS, 10)
         self._states = {hand: self.create_publisher(HandState, topics.HAND_STATE[hand], 10)
                         for hand in HANDS}
-        for hand in HANDS:
+        for hand in HANDS:  # as bytes: see _on_pose_bytes
             self.create_subscription(PoseStamped, topics.HAND_POSE[hand],
-                                     lambda msg, hand=hand: self._on_pose(hand, msg), POSE_QOS)
+                                     lambda raw, hand=hand: self._on_pose_bytes(hand, raw),
+                                     POSE_QOS, raw=True)
         self.create_subscription(GaitStatus, topics.GAIT_STATUS, self._on_gait_status, 10)
         self.create_service(CalibrateNeutral, topics.CALIBRATE_NEUTRAL, self._on_calibrate)
         on_parameters_changed(self, self._apply)
@@ -62,18 +66,29 @@ class GestureNode(Node):
         """Now on the time base of the pose stamps (see GestureStage)."""
         return self.stage.now(self._arrival())
 
-    def _on_pose(self, hand: str, msg: PoseStamped) -> None:
-        stamp = Time.from_msg(msg.header.stamp).nanoseconds * 1e-9
-        p = msg.pose.position
+    def _on_pose_bytes(self, hand: str, raw: bytes) -> None:
+        """A pose as its CDR bytes, its fields read directly: deserialising builds six
+        message objects, most of what a pose cost the node (130 us of 190 in a lockstep
+        replay); any other layout is deserialised."""
+        fields = decode_pose_stamped(raw)
+        if fields is None:
+            msg = deserialize_message(raw, PoseStamped)
+            p = msg.pose.position
+            fields = (msg.header.stamp.sec, msg.header.stamp.nanosec, msg.header.frame_id,
+                      (p.x, p.y, p.z))
+        sec, nanosec, frame_id, position = fields
+        # rclpy's Time as before for a stamp before 1970 (it refuses one)
+        stamp_ns = (sec * 1_000_000_000 + nanosec if sec >= 0
+                    else Time(seconds=sec, nanoseconds=nanosec).nanoseconds)
         before = self._recognizer.counters(hand).valid_samples
-        for gesture in self.stage.on_pose(hand, self._arrival(), stamp, (p.x, p.y, p.z)):
+        for gesture in self.stage.on_pose(hand, self._arrival(), stamp_ns * 1e-9, position):
             out = GestureCommand(hand=int(Hand.parse(gesture.hand)), command=gesture.command,
                                  mode=int(gesture.mode),
                                  displacement=Vector3(x=gesture.displacement[0],
                                                       y=gesture.displacement[1],
                                                       z=gesture.displacement[2]))
-            out.header.stamp = msg.header.stamp
-            out.header.frame_id = msg.header.frame_id
+            out.header.stamp = TimeMsg(sec=sec, nanosec=nanosec)
+            out.header.frame_id = frame_id
             self._commands.publish(out)
             self.get_logger().info(f"{hand} hand: {gesture.command}"
                                    f"{' (repeat)' if gesture.repeat else ''} in {gesture.mode.label}")

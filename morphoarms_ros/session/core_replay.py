@@ -21,7 +21,6 @@ from __future__ import annotations
 import hashlib
 import math
 import os
-import struct
 from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -36,6 +35,7 @@ from morphoarms_ros.gait import GAIT_DEFAULTS, GaitConfig, GaitEngine
 from morphoarms_ros.gait.engine import GaitLoop, GaitOutputs, stamp_parts, status_key, timer_period_ns
 from morphoarms_ros.gait.primitives import MANIPULATOR_LIMB
 from morphoarms_ros.gestures import STATE_PERIOD, GestureConfig, GestureStage
+from morphoarms_ros.mocap.pose_cdr import decode_pose_fast
 from morphoarms_ros.mocap.relay import configured_workspace_radius, within_workspace
 from morphoarms_ros.session.bags import BagError, SessionBag
 from morphoarms_ros.session.from_topics import ReportBuilder, yaw_of
@@ -160,25 +160,6 @@ def settings_for_bag(bag_path: str | Path, hand_topics: Mapping[str, str] | None
 
 
 # --- reading the hands ---------------------------------------------------------------
-_POSE_TAIL = struct.Struct("<7d")
-_STAMP_AND_LENGTH = struct.Struct("<iII")
-_POSITION = struct.Struct("<3d")
-
-
-def decode_pose_fast(raw: bytes) -> tuple[int, tuple[float, float, float]] | None:
-    """(stamp nanoseconds, position) from little-endian CDR PoseStamped; None if it is not
-    that layout (the caller then decodes with the typestore)."""
-    if len(raw) < 4 + 8 + 4 or raw[1] != 0x01:
-        return None
-    sec, nanosec, length = _STAMP_AND_LENGTH.unpack_from(raw, 4)
-    offset = 4 + 12 + length
-    offset += (-(offset - 4)) % 8  # CDR aligns doubles to 8 from the start of the payload
-    if offset + 56 > len(raw):
-        return None
-    x, y, z = _POSITION.unpack_from(raw, offset)
-    return sec * 1_000_000_000 + nanosec, (x, y, z)
-
-
 def check_hand_topics(bag: SessionBag, hand_topics: Mapping[str, str],
                       required: Sequence[str] = ()) -> None:
     info = bag.info

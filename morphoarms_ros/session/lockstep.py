@@ -1,8 +1,8 @@
 """Lockstep ros mode: the real node classes (the ones ``gesture_node``, ``gait_node`` and
 ``serial_bridge_node`` start) in one process, one executor (ROS 2's composition pattern),
-on ``use_sim_time``. The driver owns /clock and moves it tick by tick; after each step it
-runs every callback that became ready, and the callbacks those made ready, until nothing
-is left, before the next step. Nothing races wall time, so the report, serial stream
+on ``use_sim_time``. The driver owns the sim clock and moves it tick by tick; after each
+step it runs every callback that became ready, and the callbacks those made ready, until
+nothing is left, before the next step. Nothing races wall time, so the report, serial stream
 included, equals core mode's byte for byte (see docs/sessions.md for the measurements
 behind one process rather than several with a handshake).
 
@@ -54,7 +54,16 @@ def lockstep_executor(context):
     four nodes (their services, QoS event handlers ...) costs about 1 ms here, most of a
     lockstep step; one of the subscriptions alone still costs more than taking from each
     (measured: 170 us against 55 us for ten). Services, clients, guard conditions and
-    action servers are not served while draining: a replay calls none of them."""
+    action servers are not served while draining: a replay calls none of them.
+
+    Every publisher of the nodes added is counted (all of the replay's publishers are in
+    this process, and DDS delivers to a reader of the same process as it publishes), so a
+    subscription is taken from only while its topic has messages it has not taken: most
+    take_message calls of a step found nothing, some 5 us each. A subscription not yet
+    taken from (messages published before its node was added) is taken from until empty
+    once."""
+    from collections import defaultdict
+
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.subscription import Subscription
 
@@ -64,12 +73,28 @@ def lockstep_executor(context):
         def __init__(self):
             super().__init__(context=context)
             self._order: list = []
+            #: Per topic, the messages published on it by the nodes added.
+            self._published: defaultdict[str, int] = defaultdict(int)
+            #: Per subscription, its topic and how many of those it has taken (None: not
+            #: known yet, take until empty).
+            self._taken: dict = {}
 
         def add_node(self, node) -> bool:
             added = super().add_node(node)
             if added:
                 self._order.append(node)
+                for publisher in node.publishers:
+                    self._count_publishes(publisher)
             return added
+
+        def _count_publishes(self, publisher) -> None:
+            published, topic, publish = self._published, publisher.topic_name, publisher.publish
+
+            def counted(msg) -> None:
+                publish(msg)
+                published[topic] += 1
+
+            publisher.publish = counted
 
         def remove_node(self, node) -> None:
             super().remove_node(node)
@@ -79,9 +104,26 @@ def lockstep_executor(context):
         def get_nodes(self):
             return list(self._order)
 
+        def _take(self, sub):
+            """The next message of ``sub`` if its topic has one it has not taken."""
+            entry = self._taken.get(sub)
+            if entry is None:
+                entry = self._taken[sub] = [sub.topic_name, None]
+            topic, taken = entry
+            published = self._published[topic]
+            if taken is not None and taken >= published:
+                return None
+            info = sub.handle.take_message(sub.msg_type, sub.raw)
+            if info is None:   # nothing (left) for it: what its QoS depth dropped
+                entry[1] = published
+            elif taken is not None:
+                entry[1] = taken + 1
+            return info
+
         def drain(self) -> int:
             """Run ready callbacks, batch after batch, until a batch finds none."""
             total = 0
+            take = self._take
             while True:
                 timers, takes = [], []
                 for node in self._order:
@@ -89,7 +131,7 @@ def lockstep_executor(context):
                         if timer.handle.is_timer_ready():
                             timers.append(timer)
                     for sub in node.subscriptions:
-                        info = sub.handle.take_message(sub.msg_type, sub.raw)
+                        info = take(sub)
                         if info is not None:
                             takes.append((sub, info))
                 if not timers and not takes:
@@ -110,7 +152,7 @@ def lockstep_executor(context):
 
 
 def _returned(value) -> None:
-    if inspect.isawaitable(value):
+    if value is not None and inspect.isawaitable(value):
         if hasattr(value, "close"):
             value.close()
         raise LockstepError("a callback awaited something during a lockstep replay")
@@ -128,8 +170,9 @@ class _Driver:
         self.node = Node(f"morphoarms_lockstep_{os.getpid()}", context=context)
         self.builder = builder
         self.t_ns = 0
-        self._clock_msg = Clock
-        self.clock_pub = self.node.create_publisher(Clock, topics.CLOCK, 10)
+        #: The one /clock message, handed to each node's time source (see set_clock).
+        self.clock = Clock()
+        self.time_sources: list = []
         reliable = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
         pose_type = ros_message_class(SESSION_TYPES[topics.HAND_POSE["left"]])
         self.pose_pubs = {hand: self.node.create_publisher(pose_type, topic, reliable)
@@ -152,12 +195,16 @@ class _Driver:
             self.builder.add(topic, self.t_ns * 1e-9, msg)
         self._on_message(topic, msg)
 
-    def publish_clock(self, t_ns: int) -> None:
-        from builtin_interfaces.msg import Time
-
+    def set_clock(self, t_ns: int) -> None:
+        """Sim time ``t_ns`` on every node: each node's time source gets the /clock message
+        as its subscription would hand it over. Published on /clock, it would cost each
+        node a take and an executor batch per step (about a fifth of a lockstep replay)
+        and change nothing else: a node takes /clock before anything else of a step."""
         self.t_ns = t_ns
-        self.clock_pub.publish(self._clock_msg(clock=Time(sec=t_ns // 10**9,
-                                                          nanosec=t_ns % 10**9)))
+        stamp = self.clock.clock
+        stamp.sec, stamp.nanosec = divmod(t_ns, 10**9)
+        for source in self.time_sources:
+            source.clock_callback(self.clock)
 
 
 class _Recording:
@@ -324,6 +371,7 @@ def replay_lockstep(bag_path: str | Path, settings: ReplaySettings,
             gesture, gait, bridge = _make_nodes(context, settings, url, profile)
             nodes_made["gait"] = gait
             nodes = [gesture, gait, bridge]
+            driver.time_sources = [node._time_source for node in nodes]
             executor = lockstep_executor(context)
             for node in (driver.node, gesture, gait, bridge):
                 executor.add_node(node)
@@ -332,7 +380,7 @@ def replay_lockstep(bag_path: str | Path, settings: ReplaySettings,
                               1.0 / bridge.config["write_rate"]))
 
             def step_to(t_ns: int) -> None:
-                driver.publish_clock(t_ns)
+                driver.set_clock(t_ns)
                 _settle(executor, nodes, t_ns)
 
             def advance(until_ns: int, settle: bool = True) -> None:
@@ -346,7 +394,7 @@ def replay_lockstep(bag_path: str | Path, settings: ReplaySettings,
                     if settle:
                         step_to(until_ns)
                     else:
-                        driver.publish_clock(until_ns)
+                        driver.set_clock(until_ns)
 
             step_to(0)
             duration = info.duration_s
@@ -356,8 +404,7 @@ def replay_lockstep(bag_path: str | Path, settings: ReplaySettings,
                 hand = by_topic[message.topic]
                 log_ns = message.log_time_ns - info.start_ns
                 # No timer is due at the pose's time once advance() returns, so the clock
-                # and the pose go out together: each node takes /clock first (its time
-                # source subscribes before anything else), gesture_node then the pose.
+                # moves to it and the pose goes out in the same step.
                 advance(log_ns, settle=False)
                 if recording is not None:
                     recording.pose(hand, message.log_time_ns, message.raw)
@@ -408,7 +455,7 @@ def _deliverable(bag: SessionBag, message, invalid):
 
     from morphoarms_ros.mocap.relay import configured_workspace_radius, within_workspace
     from morphoarms_ros.session.bags import BagError
-    from morphoarms_ros.session.core_replay import decode_pose_fast
+    from morphoarms_ros.mocap.pose_cdr import decode_pose_fast
 
     decoded = decode_pose_fast(message.raw)
     if decoded is not None:
@@ -429,20 +476,16 @@ def _deliverable(bag: SessionBag, message, invalid):
 
 
 def _settle(executor, nodes, t_ns: int, timeout: float = 10.0) -> None:
-    """Run callbacks until every node's clock reads ``t_ns`` and no timer of theirs is due."""
+    """Run callbacks until every node's clock reads ``t_ns`` and no timer of theirs is due
+    (drain() returns only once no timer is ready)."""
     deadline = None
+    clocks = [node.get_clock().handle for node in nodes]
     while True:
         executor.drain()
-        if all(node.get_clock().now().nanoseconds == t_ns for node in nodes) and \
-                not any(_due(timer) for node in nodes for timer in node.timers):
+        if all(clock.get_now().nanoseconds == t_ns for clock in clocks):
             return
         if deadline is None:
             deadline = time.monotonic() + timeout
         elif time.monotonic() > deadline:
             raise LockstepError(f"the nodes did not settle at sim time {t_ns * 1e-9:.3f} s")
         executor.spin_once(timeout_sec=0.001)
-
-
-def _due(timer) -> bool:
-    remaining = timer.time_until_next_call()
-    return remaining is not None and remaining <= 0
