@@ -184,6 +184,8 @@ class Stm32Sim:
 
     def _profile(self, dt: float) -> None:
         goals, positions = self.goals, self.positions
+        if positions == goals:  # every servo at its goal (most turns): nothing moves
+            return
         for i, (speed_deg, per_unit) in enumerate(self._rates()):
             step = speed_deg * dt / per_unit
             error = goals[i] - positions[i]

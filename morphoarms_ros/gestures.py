@@ -452,8 +452,13 @@ class GestureRecognizer:
         state.displacement = (dx, dy, dz)
         if not state.armed and dx * dx + dy * dy + dz * dz <= config.release * config.release:
             state.armed = True
-        direction = _dominant_direction(dx, dy, dz, config.threshold, config.dominance_ratio)
-        command = config.bindings.command(mode, hand, direction) if direction else None
+        threshold = config.threshold
+        if -threshold <= dx <= threshold and -threshold <= dy <= threshold \
+                and -threshold <= dz <= threshold:
+            command = None  # inside the threshold on every axis (most samples): no direction
+        else:
+            direction = _dominant_direction(dx, dy, dz, threshold, config.dominance_ratio)
+            command = config.bindings.command(mode, hand, direction) if direction else None
         if command is None:
             state.clear_hold()
             return []

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import heapq
+import struct
 import sys
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -343,8 +344,12 @@ class SessionBag:
             conns = [c for c in reader.connections if wanted is None or c.topic in wanted]
             if conns:
                 streams.append(reader.messages(connections=conns))
-        merged = streams[0] if len(streams) == 1 else heapq.merge(*streams, key=lambda item: item[1])
         try:
+            fast = _IndexedMcap.of(self._readers[0], wanted) if len(self._readers) == 1 else None
+            if fast is not None:
+                yield from fast.messages()
+                return
+            merged = streams[0] if len(streams) == 1 else heapq.merge(*streams, key=lambda item: item[1])
             for conn, stamp, raw in merged:
                 yield BagMessage(conn.topic, conn.msgtype, stamp, raw)
         except BagError:
@@ -369,6 +374,80 @@ class SessionBag:
                 return decoded
             raise BagError(f"{message.topic}: a {message.msgtype} message at "
                            f"{message.log_time_ns} ns does not decode: {exc}") from None
+
+
+_RECORD_HEAD = struct.Struct("<BQ")
+_MESSAGE_HEAD = struct.Struct("<HIQQ")
+_MCAP_MESSAGE = 0x05
+
+
+class _IndexedMcap:
+    """The messages of an indexed mcap storage whose chunks follow each other in time,
+    read as rosbags reads them (same order: each chunk's messages sorted by log time, the
+    chunks in file order) at a fraction of its cost: rosbags makes a BytesIO and a record
+    tuple per message and merges every chunk's stream, most of what a replay spends
+    reading. None (:meth:`of`) for anything else (sqlite3, unindexed, overlapping chunks,
+    per-message compression): rosbags reads those."""
+
+    def __init__(self, storage, chunks: list, channels: dict[int, tuple[str, str]]):
+        self.storage, self.chunks, self.channels = storage, chunks, channels
+
+    @classmethod
+    def of(cls, reader, topics: set[str] | None) -> "_IndexedMcap | None":
+        from rosbags.rosbag2.reader import DirectoryReader
+        from rosbags.rosbag2.storage_mcap import McapReader
+
+        storage = reader.storage
+        if isinstance(storage, DirectoryReader):
+            if storage.metadata.compression_mode == "message" or len(storage.storages) != 1:
+                return None
+            storage = storage.storages[0]
+        if not isinstance(storage, McapReader) or not storage.chunks or storage.bio is None:
+            return None
+        channels = {c.id: (c.topic, c.msgtype) for c in storage.connections
+                    if topics is None or c.topic in topics}
+        chunks = sorted(storage.chunks, key=lambda c: c.chunk_start_offset)
+        end = None
+        for chunk in chunks:
+            if end is not None and chunk.message_start_time < end:
+                return None   # overlapping in time: rosbags merges them
+            end = chunk.message_end_time if end is None else max(end, chunk.message_end_time)
+        return cls(storage, [c for c in chunks if any(c.channel_count.get(i) for i in channels)],
+                   channels)
+
+    def messages(self) -> Iterator[BagMessage]:
+        from rosbags.rosbag2.storage_mcap import decompress, read_exact
+
+        bio, channels = self.storage.bio, self.channels
+        record_head, message_head = _RECORD_HEAD.unpack_from, _MESSAGE_HEAD.unpack_from
+        for chunk in self.chunks:
+            bio.seek(chunk.chunk_start_offset + 9 + 24)
+            (crc,) = struct.unpack("<I", read_exact(bio, 4))
+            bio.seek(chunk.chunk_start_offset + 9 + 40 + len(chunk.compression))
+            data = decompress(read_exact(bio, chunk.compressed_size), chunk.compression,
+                              chunk.uncompressed_size, crc)
+            found = []
+            position, size = 0, len(data)
+            while position < size:
+                op, length = record_head(data, position)
+                body = position + 9
+                position = body + length
+                if position > size:
+                    raise BagError(f"a record at byte {body - 9} of a chunk runs past its end")
+                if op == _MCAP_MESSAGE:
+                    if length < 22:
+                        raise BagError(f"a message record of {length} bytes (at least 22)")
+                    channel, _, log_time, _ = message_head(data, body)
+                    names = channels.get(channel)
+                    if names is not None:
+                        found.append(BagMessage(names[0], names[1], log_time,
+                                                data[body + 22:position]))
+            found.sort(key=_log_time)
+            yield from found
+
+
+def _log_time(message: BagMessage) -> int:
+    return message.log_time_ns
 
 
 def from_fast_cdr(raw: bytes, msgtype: str, store) -> Any | None:

@@ -24,7 +24,7 @@ import os
 from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterator, Mapping, Sequence
+from typing import Any, Callable, Iterator, Mapping, NamedTuple, Sequence
 
 from firmware_bridge.joints import JOINT_NAMES, LimitError
 from firmware_bridge.link import PROFILES, BridgeConfig, BridgeCore
@@ -62,8 +62,8 @@ class ReplayOptionError(ReplayError):
     """An option names something the bag does not have (a usage error)."""
 
 
-@dataclass(frozen=True)
-class HandSample:
+class HandSample(NamedTuple):
+    """One recorded hand pose (a tuple: a replay makes one per pose)."""
     hand: str
     log_ns: int         # nanoseconds from the bag's first message (the replay's sim time)
     stamp_ns: int       # the header stamp (0: unstamped), the gesture core's time base
@@ -199,13 +199,15 @@ def hand_samples(bag: SessionBag, hand_topics: Mapping[str, str],
     ``out_of_workspace``."""
     by_topic = {topic: hand for hand, topic in hand_topics.items()}
     start = bag.info.start_ns if window is None else window.start_ns
+    isfinite = math.isfinite
     for message in bag.messages(by_topic):
-        if window is not None and not window.start_ns <= message.log_time_ns <= window.end_ns:
+        log_time_ns = message.log_time_ns
+        if window is not None and not window.start_ns <= log_time_ns <= window.end_ns:
             continue
         hand = by_topic[message.topic]
-        log_ns = message.log_time_ns - start
+        log_ns = log_time_ns - start
         if recorder is not None:
-            recorder.pose(hand, message.log_time_ns, message.raw)
+            recorder.pose(hand, log_time_ns, message.raw)
         decoded = decode_pose_fast(message.raw)
         if decoded is None:
             try:
@@ -217,14 +219,15 @@ def hand_samples(bag: SessionBag, hand_topics: Mapping[str, str],
                 if on_bad:
                     on_bad(str(exc))
                 # stamped with its log time, as the tracker frame it stands for
-                yield HandSample(hand, log_ns, message.log_time_ns, None)
+                yield HandSample(hand, log_ns, log_time_ns, None)
                 continue
         stamp, position = decoded
-        if (workspace_radius is not None and all(math.isfinite(v) for v in position)
-                and not within_workspace(position, workspace_radius)):
+        # the distance first: it is cheap and almost always within
+        if (workspace_radius is not None and not within_workspace(position, workspace_radius)
+                and isfinite(position[0]) and isfinite(position[1]) and isfinite(position[2])):
             if out_of_workspace is not None:
                 out_of_workspace[hand] = out_of_workspace.get(hand, 0) + 1
-            yield HandSample(hand, log_ns, message.log_time_ns, None)
+            yield HandSample(hand, log_ns, log_time_ns, None)
             continue
         yield HandSample(hand, log_ns, stamp, position)
 
@@ -382,8 +385,7 @@ def stamp_seconds_of(t: float) -> float:
     return sec + nanosec * 1e-9
 
 
-@dataclass(frozen=True)
-class _Quaternion:
+class _Quaternion(NamedTuple):
     x: float
     y: float
     z: float
@@ -402,15 +404,18 @@ class TimerGrid:
     def __init__(self, periods_s: Sequence[float]):
         self.periods = [timer_period_ns(p) for p in periods_s]
         self.next = list(self.periods)
+        #: When the next timer is due (:meth:`next_ns`), kept up to date by :meth:`fire`.
+        self.due_ns = min(self.next)
 
     def next_ns(self) -> int:
-        return min(self.next)
+        return self.due_ns
 
     def fire(self, t_ns: int) -> list[int]:
         """Indices of the timers due at ``t_ns`` (in creation order), moved to their next."""
         due = [i for i, when in enumerate(self.next) if when <= t_ns]
         for i in due:
             self.next[i] += self.periods[i]
+        self.due_ns = min(self.next)
         return due
 
 
@@ -560,24 +565,25 @@ class CorePipeline:
     def advance(self, until_ns: int) -> None:
         """Fire every timer due up to and including ``until_ns``."""
         grid = self.grid
-        while grid.next_ns() <= until_ns:
-            self.t_ns = grid.next_ns()
+        while grid.due_ns <= until_ns:
+            self.t_ns = grid.due_ns
             t = self.t_ns * 1e-9
             for index in grid.fire(self.t_ns):
                 self._timers[index](t)
             while self._pending:
                 self._pending.popleft()()
-        self.t_ns = max(self.t_ns, until_ns)
+        if until_ns > self.t_ns:
+            self.t_ns = until_ns
 
     def pose(self, sample: HandSample) -> None:
-        self.advance(sample.log_ns)
-        t = sample.log_ns * 1e-9
-        for gesture in self.gesture.on_pose(sample.hand, t, sample.stamp_t, sample.position):
+        hand, log_ns, stamp_ns, position = sample
+        self.advance(log_ns)
+        t = log_ns * 1e-9
+        for gesture in self.gesture.on_pose(hand, t, stamp_ns * 1e-9, position):
             if self.recorder is not None:
                 self.recorder.gesture(t, gesture)
             # /gesture_commands carries the pose's stamp
-            stamp = (sample.stamp_ns // 10**9 + sample.stamp_ns % 10**9 * 1e-9
-                     if sample.stamp_ns else t)
+            stamp = (stamp_ns // 10**9 + stamp_ns % 10**9 * 1e-9 if stamp_ns else t)
             self.builder.gesture(stamp, gesture.hand, gesture.command)
             _, outputs = self.gait.command(gesture.command, t)
             self._deliver_gait(t, outputs)
