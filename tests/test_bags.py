@@ -268,3 +268,45 @@ def test_joint_states_serialized_by_rclpy_decode(tmp_path):
     assert from_fast_cdr(raw, kind, store) is not None
     assert from_fast_cdr(raw[:-16], kind, store) is None
     assert from_fast_cdr(raw + b"\x00" * 24, kind, store) is None
+
+
+DEMO_BAG = Path(__file__).resolve().parent.parent / "data" / "demo_session" / "bag"
+
+
+@pytest.mark.parametrize("relative", [f[0] for f in FIXTURE_BAGS] + ["demo"])
+def test_the_fast_mcap_reading_yields_what_rosbags_yields(shared_data, relative, monkeypatch):
+    """An indexed mcap whose chunks follow in time is read past rosbags' message records
+    (session/bags.py _IndexedMcap): the same messages in the same order, every topic."""
+    from morphoarms_ros.session import bags
+
+    path = DEMO_BAG if relative == "demo" else shared_data / FIXTURES / relative
+    with SessionBag(path) as bag:
+        fast = bags._IndexedMcap.of(bag._readers[0], None)
+        read = list(bag.messages())
+        hands = list(bag.messages(["/hand/left/pose"]))
+        monkeypatch.setattr(bags._IndexedMcap, "of", classmethod(lambda cls, reader, topics: None))
+        assert read == list(bag.messages())
+        assert hands == list(bag.messages(["/hand/left/pose"]))
+    if relative == "demo":
+        assert fast is not None and len(read) > 9000 and hands
+
+
+def test_a_chunk_cut_short_is_a_clear_error_on_the_fast_path(tmp_path):
+    bag_path = tmp_path / "bag"
+    shutil.copytree(DEMO_BAG, bag_path)
+    storage_file = next(bag_path.glob("*.mcap"))
+    data = bytearray(storage_file.read_bytes())
+    with SessionBag(bag_path) as bag:
+        from morphoarms_ros.session.bags import _IndexedMcap
+
+        chunk = _IndexedMcap.of(bag._readers[0], None).chunks[0]
+    assert chunk.compression == ""      # the record lengths are in the file as they are
+    # the first record of the first chunk claims more bytes than the chunk holds (and the
+    # chunk's CRC, 0, is not checked)
+    data[chunk.chunk_start_offset + 9 + 24:chunk.chunk_start_offset + 9 + 28] = bytes(4)
+    start = chunk.chunk_start_offset + 9 + 40 + len(chunk.compression)
+    data[start + 1:start + 9] = (10**9).to_bytes(8, "little")
+    storage_file.write_bytes(bytes(data))
+    with pytest.raises(BagError, match="cannot read bag .*runs past its end"):
+        with SessionBag(bag_path) as bag:
+            list(bag.messages())

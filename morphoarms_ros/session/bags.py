@@ -433,10 +433,10 @@ class _IndexedMcap:
                 body = position + 9
                 position = body + length
                 if position > size:
-                    raise BagError(f"a record at byte {body - 9} of a chunk runs past its end")
+                    raise ValueError(f"a record at byte {body - 9} of a chunk runs past its end")
                 if op == _MCAP_MESSAGE:
                     if length < 22:
-                        raise BagError(f"a message record of {length} bytes (at least 22)")
+                        raise ValueError(f"a message record of {length} bytes (at least 22)")
                     channel, _, log_time, _ = message_head(data, body)
                     names = channels.get(channel)
                     if names is not None:
