@@ -4,16 +4,23 @@
 Sessions as long as the paper's mean experiment (7:34) and four times that (30:16), both
 hands at 100 Hz, the task scripted at the paper's durations (time_scale 1), are written
 to temporary bags; then, each a process started as a user types it (start-up included,
-peak RSS from the kernel):
+peak RSS from the kernel, wall time and the child's CPU time):
 
+- the floor: a process that only reads the hand poses of the 7:34 bag and decodes them
+  (SessionBag.messages and decode_pose_fast, what core mode reads with), start-up
+  included;
 - ``morphoarms replay BAG --mode core --json r.json`` on both: real-time factor (aim
-  > 500x on 7:34), the cost ratio 30:16 / 7:34 (aim <= 4.4, linear), peak RSS (aim < 80 MB
-  at 30:16);
+  > 300x on 7:34) beside the floor's, the cost ratio 30:16 / 7:34 (aim <= 4.4, linear),
+  peak RSS (aim < 80 MB at 30:16);
 - ``morphoarms replay BAG --mode ros --json r.json`` (lockstep) on 7:34: real-time factor
   (aim > 20x) and whether its report equals core mode's byte for byte;
 - ``morphoarms replay`` of a 1 s bag: the start-up cost;
 - bag reading: raw messages/s and decoded poses/s (our fast path and the rosbags
   typestore), mcap and sqlite3, in-process.
+
+The processes run with Python's bytecode cache as a user's shell has it
+(PYTHONDONTWRITEBYTECODE is dropped for them: with it, every start compiles the modules
+again, some 0.3 s), after one unmeasured run that writes the cache.
 
     .venv/bin/python benchmarks/bench_replay.py [--quick] [--no-ros] [--no-read]
 
@@ -88,29 +95,57 @@ def _peak_rss_mb(pid: int) -> float | None:
     return None
 
 
-def run_cli(args: list[str]) -> tuple[float, float, int]:
-    """(wall seconds, peak RSS in MB, exit code) of ``morphoarms ARGS`` as a process."""
-    exe = Path(sys.executable).parent / "morphoarms"
+#: The floor: what core mode does to read the poses, and nothing else.
+FLOOR = """
+import sys
+from morphoarms_ros import topics
+from morphoarms_ros.mocap.pose_cdr import decode_pose_fast
+from morphoarms_ros.session.bags import SessionBag
+with SessionBag(sys.argv[1]) as bag:
+    for message in bag.messages(topics.HAND_POSE.values()):
+        decode_pose_fast(message.raw)
+"""
+
+
+def _child_env() -> dict[str, str]:
+    env = dict(os.environ)
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
+    return env
+
+
+def run_process(command: list[str]) -> tuple[float, float, float, int]:
+    """(wall seconds, CPU seconds, peak RSS in MB, exit code) of ``command`` as a process."""
+    import resource
+
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    proc = subprocess.Popen([str(exe), *args], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE)
+    proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            env=_child_env())
     peak = 0.0
     while proc.poll() is None:
         peak = max(peak, _peak_rss_mb(proc.pid) or 0.0)
         time.sleep(0.02)
     wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     err = proc.stderr.read().decode() if proc.stderr else ""
     if proc.returncode:
-        print(f"  morphoarms {' '.join(args)} failed ({proc.returncode}): {err.strip()[-500:]}")
-    return wall, peak, proc.returncode
+        print(f"  {' '.join(command)} failed ({proc.returncode}): {err.strip()[-500:]}")
+    return wall, cpu, peak, proc.returncode
 
 
-def _same_but_mode(a: Path, b: Path) -> bool:
-    import json
+def run_cli(args: list[str]) -> tuple[float, float, float, int]:
+    """(wall seconds, CPU seconds, peak RSS in MB, exit code) of ``morphoarms ARGS``."""
+    return run_process([str(Path(sys.executable).parent / "morphoarms"), *args])
 
-    left, right = json.loads(a.read_text()), json.loads(b.read_text())
-    left.pop("mode"), right.pop("mode")
-    return left == right
+
+def _median(runs, index: int) -> float:
+    return statistics.median(r[index] for r in runs)
+
+
+def _same_but_mode(ros: Path, core: Path) -> bool:
+    """The lockstep report's bytes equal core mode's but for its mode."""
+    return ros.read_bytes().replace(b'"mode": "ros"', b'"mode": "core"', 1) == core.read_bytes()
 
 
 def main(argv=None) -> int:
@@ -137,31 +172,40 @@ def main(argv=None) -> int:
                 print(f"read {storage:<8} {r['messages']} msgs: raw {r['raw'] / 1e3:7.0f} k "
                       f"msg/s, fast pose decode {r['fast'] / 1e3:6.0f} k/s, "
                       f"typestore decode {r['typestore'] / 1e3:5.0f} k/s")
+        bag = bags[short]
+        run_cli(["replay", str(bag), "--quiet", "--json", str(tmp / "warm.json")])  # the cache
+        floor = [run_process([sys.executable, "-c", FLOOR, str(bag)]) for _ in range(3)]
+        floor_wall = _median(floor, 0)
+        print(f"floor, {short:5.0f} s session: read and decode the poses as a process: "
+              f"{floor_wall:6.2f} s wall = {short / floor_wall:5.0f}x real time, "
+              f"{_median(floor, 1):5.2f} s CPU (median of 3, start-up included)")
         walls = {}
         for length, bag in bags.items():
             runs = [run_cli(["replay", str(bag), "--mode", "core", "--json",
                              str(tmp / f"core_{length:.0f}_{i}.json"), "--quiet"])
                     for i in range(3)]
-            wall = statistics.median(r[0] for r in runs)
-            walls[length] = wall
+            wall = walls[length] = _median(runs, 0)
             print(f"core mode, {length:5.0f} s session: {wall:6.2f} s wall = "
-                  f"{length / wall:5.0f}x real time, peak RSS {max(r[1] for r in runs):4.0f} MB "
-                  f"(median of 3 processes, start-up included)")
+                  f"{length / wall:5.0f}x real time, {_median(runs, 1):5.2f} s CPU, peak RSS "
+                  f"{max(r[2] for r in runs):4.0f} MB (median of 3 processes, start-up "
+                  f"included)" + (f"; {wall / floor_wall:.1f} x the floor" if length == short
+                                  else ""))
         print(f"cost ratio {lengths[1]:.0f} s / {lengths[0]:.0f} s: "
               f"{walls[lengths[1]] / walls[lengths[0]]:.2f} (4.0 is linear)")
         one_s = write_session(tmp / "one", 1.0, "mcap")
-        start = statistics.median(run_cli(["replay", str(one_s), "--quiet", "--json",
-                                           str(tmp / f"one_{i}.json")])[0] for i in range(3))
-        print(f"start-up: morphoarms replay of a 1 s bag: {start:.2f} s wall (median of 3)")
+        start = [run_cli(["replay", str(one_s), "--quiet", "--json", str(tmp / f"one_{i}.json")])
+                 for i in range(3)]
+        print(f"start-up: morphoarms replay of a 1 s bag: {_median(start, 0):.2f} s wall, "
+              f"{_median(start, 1):.2f} s CPU (median of 3)")
         if not args.no_ros:
-            bag = bags[short]
             out = tmp / "ros.json"
-            wall, rss, code = run_cli(["replay", str(bag), "--mode", "ros", "--json", str(out),
-                                       "--quiet"])
+            wall, cpu, rss, code = run_cli(["replay", str(bags[short]), "--mode", "ros",
+                                            "--json", str(out), "--quiet"])
             same = code == 0 and _same_but_mode(out, tmp / f"core_{short:.0f}_0.json")
             print(f"lockstep ros mode, {short:.0f} s session: {wall:.1f} s wall = "
-                  f"{short / wall:.1f}x real time (one process, start-up included), peak RSS "
-                  f"{rss:.0f} MB; report equal to core mode's byte for byte: {same}")
+                  f"{short / wall:.1f}x real time, {cpu:.1f} s CPU (one process, start-up "
+                  f"included), peak RSS {rss:.0f} MB; report equal to core mode's byte for "
+                  f"byte: {same}")
     return 0
 
 

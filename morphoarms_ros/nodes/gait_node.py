@@ -267,30 +267,38 @@ class GaitNode(Node):
         self._status_pub.publish(msg)
 
     def _publish_joints(self, t: float, joints: dict[str, float], pose: BodyPose) -> None:
+        # The three messages are made once and refilled (publish serialises them at once):
+        # making them was most of what a published sample cost the node.
+        try:
+            msg, pose_msg, odom = self._joint_messages
+        except AttributeError:
+            msg, pose_msg, odom = self._joint_messages = (
+                JointState(name=list(JOINT_NAMES)), PoseStamped(), Odometry())
         stamp = self._stamp(t)
-        msg = JointState(name=list(JOINT_NAMES), position=[joints[n] for n in JOINT_NAMES])
+        msg.position = [joints[n] for n in JOINT_NAMES]
         msg.header.stamp = stamp
         self._joint_pub.publish(msg)
         qz, qw = _quaternion_z(pose.yaw)
-        pose_msg = PoseStamped()
         pose_msg.header.stamp = stamp
         pose_msg.header.frame_id = self._params["frame.odom"]
         pose_msg.pose.position.x, pose_msg.pose.position.y, pose_msg.pose.position.z = pose.x, pose.y, pose.z
         pose_msg.pose.orientation.z, pose_msg.pose.orientation.w = qz, qw
         self._pose_pub.publish(pose_msg)
-        odom = Odometry()
         odom.header = pose_msg.header
         odom.child_frame_id = self._params["frame.base"]
         odom.pose.pose = pose_msg.pose
         last = self._last_pose
+        twist = odom.twist.twist
         if last is not None and t > last.t:
             dt = t - last.t
             c, s = math.cos(pose.yaw), math.sin(pose.yaw)
             vx, vy = (pose.x - last.x) / dt, (pose.y - last.y) / dt
-            odom.twist.twist.linear.x = c * vx + s * vy
-            odom.twist.twist.linear.y = -s * vx + c * vy
-            odom.twist.twist.angular.z = math.atan2(math.sin(pose.yaw - last.yaw),
-                                                    math.cos(pose.yaw - last.yaw)) / dt
+            twist.linear.x = c * vx + s * vy
+            twist.linear.y = -s * vx + c * vy
+            twist.angular.z = math.atan2(math.sin(pose.yaw - last.yaw),
+                                         math.cos(pose.yaw - last.yaw)) / dt
+        else:
+            twist.linear.x = twist.linear.y = twist.angular.z = 0.0
         self._odom_pub.publish(odom)
         self._last_pose = pose
 

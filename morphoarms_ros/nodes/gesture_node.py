@@ -154,14 +154,20 @@ class GestureNode(Node):
         for hand in self.stage.tick(arrival):
             self.get_logger().warning(f"{hand} hand lost: no valid pose for over "
                                       f"{self._recognizer.config.lost_timeout:.2f} s; disarmed")
+        # One message per hand, made once and refilled (publish serialises it at once).
+        try:
+            messages = self._state_messages
+        except AttributeError:
+            messages = self._state_messages = {hand: HandState(hand=int(Hand.parse(hand)))
+                                               for hand in HANDS}
         for hand in HANDS:
             status = self._recognizer.hand_state(hand, t)
-            msg = HandState(hand=int(Hand.parse(hand)), calibrated=status.calibrated,
-                            armed=status.armed, firing=status.firing, lost=status.lost,
-                            displacement=Vector3(x=status.displacement[0],
-                                                 y=status.displacement[1],
-                                                 z=status.displacement[2]),
-                            candidate=status.candidate)
+            msg = messages[hand]
+            msg.calibrated, msg.armed = status.calibrated, status.armed
+            msg.firing, msg.lost = status.firing, status.lost
+            d = msg.displacement
+            d.x, d.y, d.z = status.displacement
+            msg.candidate = status.candidate
             msg.header.stamp = now.to_msg()
             self._states[hand].publish(msg)
 

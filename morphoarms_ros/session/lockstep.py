@@ -75,9 +75,10 @@ def lockstep_executor(context):
             self._order: list = []
             #: Per topic, the messages published on it by the nodes added.
             self._published: defaultdict[str, int] = defaultdict(int)
-            #: Per subscription, its topic and how many of those it has taken (None: not
-            #: known yet, take until empty).
-            self._taken: dict = {}
+            #: Per subscription in node order: [subscription, topic, messages taken] (None
+            #: taken: not known yet, take until empty). The nodes create their
+            #: subscriptions as they are made, before they are added.
+            self._subscriptions: list[list] = []
 
         def add_node(self, node) -> bool:
             added = super().add_node(node)
@@ -85,6 +86,7 @@ def lockstep_executor(context):
                 self._order.append(node)
                 for publisher in node.publishers:
                     self._count_publishes(publisher)
+                self._subscriptions += [[sub, sub.topic_name, None] for sub in node.subscriptions]
             return added
 
         def _count_publishes(self, publisher) -> None:
@@ -100,40 +102,31 @@ def lockstep_executor(context):
             super().remove_node(node)
             if node in self._order:
                 self._order.remove(node)
+                self._subscriptions = [entry for entry in self._subscriptions
+                                       if entry[0] not in set(node.subscriptions)]
 
         def get_nodes(self):
             return list(self._order)
 
-        def _take(self, sub):
-            """The next message of ``sub`` if its topic has one it has not taken."""
-            entry = self._taken.get(sub)
-            if entry is None:
-                entry = self._taken[sub] = [sub.topic_name, None]
-            topic, taken = entry
-            published = self._published[topic]
-            if taken is not None and taken >= published:
-                return None
-            info = sub.handle.take_message(sub.msg_type, sub.raw)
-            if info is None:   # nothing (left) for it: what its QoS depth dropped
-                entry[1] = published
-            elif taken is not None:
-                entry[1] = taken + 1
-            return info
-
         def drain(self) -> int:
             """Run ready callbacks, batch after batch, until a batch finds none."""
             total = 0
-            take = self._take
+            published = self._published
             while True:
-                timers, takes = [], []
-                for node in self._order:
-                    for timer in node.timers:
-                        if timer.handle.is_timer_ready():
-                            timers.append(timer)
-                    for sub in node.subscriptions:
-                        info = take(sub)
-                        if info is not None:
-                            takes.append((sub, info))
+                timers = [timer for node in self._order for timer in node.timers
+                          if timer.handle.is_timer_ready()]
+                takes = []
+                for entry in self._subscriptions:
+                    sub, topic, taken = entry
+                    if taken is not None and taken >= published[topic]:
+                        continue
+                    info = sub.handle.take_message(sub.msg_type, sub.raw)
+                    if info is None:   # nothing (left) for it: what its QoS depth dropped
+                        entry[2] = published[topic]
+                        continue
+                    if taken is not None:
+                        entry[2] = taken + 1
+                    takes.append((sub, info))
                 if not timers and not takes:
                     return total
                 # Timers come first in rclpy's order; within a node they do, and what a
@@ -460,8 +453,8 @@ def _deliverable(bag: SessionBag, message, invalid):
     decoded = decode_pose_fast(message.raw)
     if decoded is not None:
         position = decoded[1]
-        if all(math.isfinite(v) for v in position) and \
-                not within_workspace(position, configured_workspace_radius()):
+        if not within_workspace(position, configured_workspace_radius()) and \
+                all(math.isfinite(v) for v in position):
             invalid.header.stamp.sec, invalid.header.stamp.nanosec = divmod(
                 message.log_time_ns, 10**9)
             return invalid
