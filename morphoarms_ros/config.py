@@ -61,6 +61,20 @@ def nested_params(flat: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+def safe_load_yaml(text: str) -> Any:
+    """``yaml.safe_load`` with libyaml's parser when PyYAML was built with it (the same
+    documents, several times faster: reading config/ was a third of a replay's start-up).
+    A document libyaml refuses is read again by PyYAML's own parser, whose error names
+    the character or alias at fault."""
+    fast = getattr(yaml, "CSafeLoader", None)
+    if fast is not None:
+        try:
+            return yaml.load(text, Loader=fast)
+        except yaml.YAMLError:
+            pass
+    return yaml.safe_load(text)
+
+
 def load_yaml(name: str | os.PathLike) -> tuple[Path, Any]:
     """Read a YAML file (a bare name is looked up in the config folder): (path, document).
     A missing or malformed file raises ConfigError naming it."""
@@ -69,7 +83,7 @@ def load_yaml(name: str | os.PathLike) -> tuple[Path, Any]:
     path = config_path(str(name))
     try:
         # a regular file only: a FIFO or /dev/zero named as a params file would hang
-        return path, (yaml.safe_load(read_input_text(path, "the file")) or {})
+        return path, (safe_load_yaml(read_input_text(path, "the file")) or {})
     except InputFileError as exc:
         if not os.path.lexists(path):
             raise ConfigError(f"cannot read {path}: no such file") from None

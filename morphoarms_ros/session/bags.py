@@ -47,10 +47,10 @@ def cut_short(path: str | Path) -> str | None:
     if path.is_dir() and not meta.exists():
         return None
     if meta.is_file():
-        import yaml
+        from morphoarms_ros.config import safe_load_yaml
 
         try:
-            info = yaml.safe_load(meta.read_text())["rosbag2_bagfile_information"]
+            info = safe_load_yaml(meta.read_text())["rosbag2_bagfile_information"]
             reason = (info.get("custom_data") or {}).get(CUT_SHORT_KEY)
         except Exception:
             return None
@@ -222,10 +222,10 @@ class SessionBag:
         self.info = self._summarise(version, notes)
 
     def _metadata_version(self) -> int | None:
-        import yaml
+        from morphoarms_ros.config import safe_load_yaml
 
         try:
-            meta = yaml.safe_load((self.path / "metadata.yaml").read_text())
+            meta = safe_load_yaml((self.path / "metadata.yaml").read_text())
             return int(meta["rosbag2_bagfile_information"]["version"])
         except Exception:
             return None

@@ -10,9 +10,9 @@ DATA = Path(__file__).resolve().parent / "data"
 
 
 def _load(name: str) -> dict:
-    import yaml
+    from morphoarms_ros.config import safe_load_yaml
 
-    return yaml.safe_load((DATA / name).read_text())
+    return safe_load_yaml((DATA / name).read_text())
 
 
 @dataclass(frozen=True)
