@@ -342,6 +342,11 @@ class _Hand:
 def _finite3(position: Sequence[float] | None) -> Vec3 | None:
     if position is None:
         return None
+    if type(position) is tuple and len(position) == 3:  # what the nodes and the replay give
+        x, y, z = position
+        if type(x) is float and type(y) is float and type(z) is float:
+            isfinite = math.isfinite
+            return position if isfinite(x) and isfinite(y) and isfinite(z) else None
     try:
         x, y, z = position
         x, y, z = float(x), float(y), float(z)

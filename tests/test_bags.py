@@ -276,7 +276,8 @@ DEMO_BAG = Path(__file__).resolve().parent.parent / "data" / "demo_session" / "b
 @pytest.mark.parametrize("relative", [f[0] for f in FIXTURE_BAGS] + ["demo"])
 def test_the_fast_mcap_reading_yields_what_rosbags_yields(shared_data, relative, monkeypatch):
     """An indexed mcap whose chunks follow in time is read past rosbags' message records
-    (session/bags.py _IndexedMcap): the same messages in the same order, every topic."""
+    (session/bags.py _IndexedMcap): the same messages in the same order, every topic, and
+    the same log times when only those are read (the clock check)."""
     from morphoarms_ros.session import bags
 
     path = DEMO_BAG if relative == "demo" else shared_data / FIXTURES / relative
@@ -284,6 +285,8 @@ def test_the_fast_mcap_reading_yields_what_rosbags_yields(shared_data, relative,
         fast = bags._IndexedMcap.of(bag._readers[0], None)
         read = list(bag.messages())
         hands = list(bag.messages(["/hand/left/pose"]))
+        assert list(bag.log_times()) == [m.log_time_ns for m in read]
+        assert list(bag.log_times(["/hand/left/pose"])) == [m.log_time_ns for m in hands]
         monkeypatch.setattr(bags._IndexedMcap, "of", classmethod(lambda cls, reader, topics: None))
         assert read == list(bag.messages())
         assert hands == list(bag.messages(["/hand/left/pose"]))

@@ -357,6 +357,21 @@ class SessionBag:
         except Exception as exc:
             raise _fail(self.path, exc) from None
 
+    def log_times(self, topics: Iterable[str] | None = None) -> Iterator[int]:
+        """The log times of :meth:`messages` (``topics``), in the same order: an indexed
+        mcap's without making the messages."""
+        fast = None
+        if len(self._readers) == 1:
+            fast = _IndexedMcap.of(self._readers[0], None if topics is None else set(topics))
+        if fast is None:
+            for message in self.messages(topics):
+                yield message.log_time_ns
+            return
+        try:
+            yield from fast.log_times()
+        except Exception as exc:
+            raise _fail(self.path, exc) from None
+
     def can_decode(self, msgtype: str) -> bool:
         return self._types.get(msgtype, "x") == ""
 
@@ -416,34 +431,45 @@ class _IndexedMcap:
                    channels)
 
     def messages(self) -> Iterator[BagMessage]:
+        for chunk in self.chunks:
+            yield from self._chunk(chunk, True)
+
+    def log_times(self) -> Iterator[int]:
+        """The log times of :meth:`messages`, in the same order, without the messages."""
+        for chunk in self.chunks:
+            yield from self._chunk(chunk, False)
+
+    def _chunk(self, chunk, with_data: bool) -> list:
+        """The chunk's messages of the channels wanted (or their log times) in log-time
+        order, as rosbags sorts them."""
         from rosbags.rosbag2.storage_mcap import decompress, read_exact
 
         bio, channels = self.storage.bio, self.channels
         record_head, message_head = _RECORD_HEAD.unpack_from, _MESSAGE_HEAD.unpack_from
-        for chunk in self.chunks:
-            bio.seek(chunk.chunk_start_offset + 9 + 24)
-            (crc,) = struct.unpack("<I", read_exact(bio, 4))
-            bio.seek(chunk.chunk_start_offset + 9 + 40 + len(chunk.compression))
-            data = decompress(read_exact(bio, chunk.compressed_size), chunk.compression,
-                              chunk.uncompressed_size, crc)
-            found = []
-            position, size = 0, len(data)
-            while position < size:
-                op, length = record_head(data, position)
-                body = position + 9
-                position = body + length
-                if position > size:
-                    raise ValueError(f"a record at byte {body - 9} of a chunk runs past its end")
-                if op == _MCAP_MESSAGE:
-                    if length < 22:
-                        raise ValueError(f"a message record of {length} bytes (at least 22)")
-                    channel, _, log_time, _ = message_head(data, body)
-                    names = channels.get(channel)
-                    if names is not None:
-                        found.append(BagMessage(names[0], names[1], log_time,
-                                                data[body + 22:position]))
-            found.sort(key=_log_time)
-            yield from found
+        bio.seek(chunk.chunk_start_offset + 9 + 24)
+        (crc,) = struct.unpack("<I", read_exact(bio, 4))
+        bio.seek(chunk.chunk_start_offset + 9 + 40 + len(chunk.compression))
+        data = decompress(read_exact(bio, chunk.compressed_size), chunk.compression,
+                          chunk.uncompressed_size, crc)
+        found = []
+        position, size = 0, len(data)
+        while position < size:
+            op, length = record_head(data, position)
+            body = position + 9
+            position = body + length
+            if position > size:
+                raise ValueError(f"a record at byte {body - 9} of a chunk runs past its end")
+            if op == _MCAP_MESSAGE:
+                if length < 22:
+                    raise ValueError(f"a message record of {length} bytes (at least 22)")
+                channel, _, log_time, _ = message_head(data, body)
+                names = channels.get(channel)
+                if names is None:
+                    continue
+                found.append(BagMessage(names[0], names[1], log_time, data[body + 22:position])
+                             if with_data else log_time)
+        found.sort(key=_log_time if with_data else None)
+        return found
 
 
 def _log_time(message: BagMessage) -> int:

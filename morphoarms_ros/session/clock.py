@@ -94,7 +94,7 @@ def check_clock(bag: SessionBag, topics: Iterable[str] | None = None,
     assert info is not None
     if info.end_ns - info.start_ns <= max_gap_s * 1e9:
         return None
-    found = spans((m.log_time_ns for m in bag.messages(topics)), max_gap_s)
+    found = spans(bag.log_times(topics), max_gap_s)
     if len(found) <= 1:
         return None
     best = longest(found)
