@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 
 import pytest
+import rclpy
 
 from morphoarms_ros.session.bags import SessionBag
 from morphoarms_ros.session.core_replay import replay_core, settings_for_bag
@@ -192,3 +193,24 @@ def test_record_stores_the_gait_it_ran_with(ros_context, tmp_path):
     params = load_node_params(out / "session_params.yaml", "gait_node")
     assert params["gait.type"] == "balanced" and params["time_scale"] == 0.5
     assert settings_for_bag(out).params("gait_node")["gait.type"] == "balanced"
+
+
+def test_the_lockstep_executor_refuses_a_publisher_made_after_its_node_was_added(ros_context):
+    """The executor takes only what it counted its nodes publish: a publisher made later
+    would go unseen, so the replay says so instead of reporting without it."""
+    from std_msgs.msg import String
+
+    from morphoarms_ros.session.lockstep import LockstepError, lockstep_executor
+
+    node = rclpy.create_node("lockstep_late_publisher", context=ros_context)
+    executor = lockstep_executor(ros_context)
+    try:
+        node.create_publisher(String, "/before", 10)
+        executor.add_node(node)
+        executor.check_counted()
+        node.create_publisher(String, "/after", 10)
+        with pytest.raises(LockstepError, match="/after"):
+            executor.check_counted()
+    finally:
+        executor.shutdown()
+        node.destroy_node()

@@ -98,6 +98,18 @@ def lockstep_executor(context):
 
             publisher.publish = counted
 
+        def check_counted(self) -> None:
+            """LockstepError if a node made a publisher or subscription after it was
+            added: what it published would not have been taken in step."""
+            counted = {id(entry[0]) for entry in self._subscriptions}
+            for node in self._order:
+                late = [p.topic_name for p in node.publishers
+                        if getattr(p.publish, "__name__", "") != "counted"]
+                late += [s.topic_name for s in node.subscriptions if id(s) not in counted]
+                if late:
+                    raise LockstepError(f"{node.get_name()} made {', '.join(late)} after it "
+                                        "was added to the lockstep executor")
+
         def remove_node(self, node) -> None:
             super().remove_node(node)
             if node in self._order:
@@ -420,6 +432,7 @@ def replay_lockstep(bag_path: str | Path, settings: ReplaySettings,
                               gesture.recognizer.counters(h).invalid_samples +
                               gesture.recognizer.counters(h).out_of_order
                               for h in ("left", "right"))
+            executor.check_counted()
             if poses_taken != count:
                 raise LockstepError(f"gesture_node took {poses_taken} of the {count} poses "
                                     "published: a message was lost")
