@@ -2,8 +2,8 @@
 ``serial_bridge_node`` start) in one process, one executor (ROS 2's composition pattern),
 on ``use_sim_time``. The driver owns the sim clock and moves it tick by tick; after each
 step it runs every callback that became ready, and the callbacks those made ready, until
-nothing is left, before the next step. Nothing races wall time, so the report, serial stream
-included, equals core mode's byte for byte (see docs/sessions.md for the measurements
+nothing is left, before the next step. Nothing races wall time, so the report, serial
+stream included, equals core mode's byte for byte (see docs/sessions.md for the measurements
 behind one process rather than several with a handshake).
 
 Sim time is nanoseconds from the bag's first message, stepped through the same
@@ -114,8 +114,9 @@ def lockstep_executor(context):
             super().remove_node(node)
             if node in self._order:
                 self._order.remove(node)
+                gone = set(node.subscriptions)
                 self._subscriptions = [entry for entry in self._subscriptions
-                                       if entry[0] not in set(node.subscriptions)]
+                                       if entry[0] not in gone]
 
         def get_nodes(self):
             return list(self._order)
