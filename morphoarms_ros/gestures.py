@@ -342,6 +342,11 @@ class _Hand:
 def _finite3(position: Sequence[float] | None) -> Vec3 | None:
     if position is None:
         return None
+    if type(position) is tuple and len(position) == 3:  # what the nodes and the replay give
+        x, y, z = position
+        if type(x) is float and type(y) is float and type(z) is float:
+            isfinite = math.isfinite
+            return position if isfinite(x) and isfinite(y) and isfinite(z) else None
     try:
         x, y, z = position
         x, y, z = float(x), float(y), float(z)
@@ -452,8 +457,13 @@ class GestureRecognizer:
         state.displacement = (dx, dy, dz)
         if not state.armed and dx * dx + dy * dy + dz * dz <= config.release * config.release:
             state.armed = True
-        direction = _dominant_direction(dx, dy, dz, config.threshold, config.dominance_ratio)
-        command = config.bindings.command(mode, hand, direction) if direction else None
+        threshold = config.threshold
+        if -threshold <= dx <= threshold and -threshold <= dy <= threshold \
+                and -threshold <= dz <= threshold:
+            command = None  # inside the threshold on every axis (most samples): no direction
+        else:
+            direction = _dominant_direction(dx, dy, dz, threshold, config.dominance_ratio)
+            command = config.bindings.command(mode, hand, direction) if direction else None
         if command is None:
             state.clear_hold()
             return []

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import heapq
+import struct
 import sys
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -46,10 +47,10 @@ def cut_short(path: str | Path) -> str | None:
     if path.is_dir() and not meta.exists():
         return None
     if meta.is_file():
-        import yaml
+        from morphoarms_ros.config import safe_load_yaml
 
         try:
-            info = yaml.safe_load(meta.read_text())["rosbag2_bagfile_information"]
+            info = safe_load_yaml(meta.read_text())["rosbag2_bagfile_information"]
             reason = (info.get("custom_data") or {}).get(CUT_SHORT_KEY)
         except Exception:
             return None
@@ -221,10 +222,10 @@ class SessionBag:
         self.info = self._summarise(version, notes)
 
     def _metadata_version(self) -> int | None:
-        import yaml
+        from morphoarms_ros.config import safe_load_yaml
 
         try:
-            meta = yaml.safe_load((self.path / "metadata.yaml").read_text())
+            meta = safe_load_yaml((self.path / "metadata.yaml").read_text())
             return int(meta["rosbag2_bagfile_information"]["version"])
         except Exception:
             return None
@@ -343,12 +344,31 @@ class SessionBag:
             conns = [c for c in reader.connections if wanted is None or c.topic in wanted]
             if conns:
                 streams.append(reader.messages(connections=conns))
-        merged = streams[0] if len(streams) == 1 else heapq.merge(*streams, key=lambda item: item[1])
         try:
+            fast = _IndexedMcap.of(self._readers[0], wanted) if len(self._readers) == 1 else None
+            if fast is not None:
+                yield from fast.messages()
+                return
+            merged = streams[0] if len(streams) == 1 else heapq.merge(*streams, key=lambda item: item[1])
             for conn, stamp, raw in merged:
                 yield BagMessage(conn.topic, conn.msgtype, stamp, raw)
         except BagError:
             raise
+        except Exception as exc:
+            raise _fail(self.path, exc) from None
+
+    def log_times(self, topics: Iterable[str] | None = None) -> Iterator[int]:
+        """The log times of :meth:`messages` (``topics``), in the same order: an indexed
+        mcap's without making the messages."""
+        fast = None
+        if len(self._readers) == 1:
+            fast = _IndexedMcap.of(self._readers[0], None if topics is None else set(topics))
+        if fast is None:
+            for message in self.messages(topics):
+                yield message.log_time_ns
+            return
+        try:
+            yield from fast.log_times()
         except Exception as exc:
             raise _fail(self.path, exc) from None
 
@@ -369,6 +389,91 @@ class SessionBag:
                 return decoded
             raise BagError(f"{message.topic}: a {message.msgtype} message at "
                            f"{message.log_time_ns} ns does not decode: {exc}") from None
+
+
+_RECORD_HEAD = struct.Struct("<BQ")
+_MESSAGE_HEAD = struct.Struct("<HIQQ")
+_MCAP_MESSAGE = 0x05
+
+
+class _IndexedMcap:
+    """The messages of an indexed mcap storage whose chunks follow each other in time,
+    read as rosbags reads them (same order: each chunk's messages sorted by log time, the
+    chunks in file order) at a fraction of its cost: rosbags makes a BytesIO and a record
+    tuple per message and merges every chunk's stream, most of what a replay spends
+    reading. None (:meth:`of`) for anything else (sqlite3, unindexed, overlapping chunks,
+    per-message compression): rosbags reads those."""
+
+    def __init__(self, storage, chunks: list, channels: dict[int, tuple[str, str]]):
+        self.storage, self.chunks, self.channels = storage, chunks, channels
+
+    @classmethod
+    def of(cls, reader, topics: set[str] | None) -> "_IndexedMcap | None":
+        from rosbags.rosbag2.reader import DirectoryReader
+        from rosbags.rosbag2.storage_mcap import McapReader
+
+        storage = reader.storage
+        if isinstance(storage, DirectoryReader):
+            if storage.metadata.compression_mode == "message" or len(storage.storages) != 1:
+                return None
+            storage = storage.storages[0]
+        if not isinstance(storage, McapReader) or not storage.chunks or storage.bio is None:
+            return None
+        channels = {c.id: (c.topic, c.msgtype) for c in storage.connections
+                    if topics is None or c.topic in topics}
+        chunks = sorted(storage.chunks, key=lambda c: c.chunk_start_offset)
+        end = None
+        for chunk in chunks:
+            if end is not None and chunk.message_start_time < end:
+                return None   # overlapping in time: rosbags merges them
+            end = chunk.message_end_time if end is None else max(end, chunk.message_end_time)
+        return cls(storage, [c for c in chunks if any(c.channel_count.get(i) for i in channels)],
+                   channels)
+
+    def messages(self) -> Iterator[BagMessage]:
+        for chunk in self.chunks:
+            yield from self._chunk(chunk, True)
+
+    def log_times(self) -> Iterator[int]:
+        """The log times of :meth:`messages`, in the same order, without the messages."""
+        for chunk in self.chunks:
+            yield from self._chunk(chunk, False)
+
+    def _chunk(self, chunk, with_data: bool) -> list:
+        """The chunk's messages of the channels wanted (or their log times) in log-time
+        order, as rosbags sorts them."""
+        from rosbags.rosbag2.storage_mcap import decompress, read_exact
+
+        bio, channels = self.storage.bio, self.channels
+        record_head, message_head = _RECORD_HEAD.unpack_from, _MESSAGE_HEAD.unpack_from
+        bio.seek(chunk.chunk_start_offset + 9 + 24)
+        (crc,) = struct.unpack("<I", read_exact(bio, 4))
+        bio.seek(chunk.chunk_start_offset + 9 + 40 + len(chunk.compression))
+        data = decompress(read_exact(bio, chunk.compressed_size), chunk.compression,
+                          chunk.uncompressed_size, crc)
+        found = []
+        position, size = 0, len(data)
+        while position < size:
+            op, length = record_head(data, position)
+            body = position + 9
+            position = body + length
+            if position > size:
+                raise ValueError(f"a record at byte {body - 9} of a chunk runs past its end")
+            if op == _MCAP_MESSAGE:
+                if length < 22:
+                    raise ValueError(f"a message record of {length} bytes (at least 22)")
+                channel, _, log_time, _ = message_head(data, body)
+                names = channels.get(channel)
+                if names is None:
+                    continue
+                found.append(BagMessage(names[0], names[1], log_time, data[body + 22:position])
+                             if with_data else log_time)
+        found.sort(key=_log_time if with_data else None)
+        return found
+
+
+def _log_time(message: BagMessage) -> int:
+    return message.log_time_ns
 
 
 def from_fast_cdr(raw: bytes, msgtype: str, store) -> Any | None:
