@@ -13,8 +13,8 @@ import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 
-from firmware_bridge.joints import LIMBS
 from morphoarms_ros.description.model import FINGERS_MEET_RAD, Link, RobotModel, Shape
+from morphoarms_ros.gait.primitives import MANIPULATOR_LIMB
 
 #: The physics time step (s): the largest at which a step's displacement, a turn and the
 #: torques change by less than 2 % when it is halved (docs/twin.md, "Speed and time step";
@@ -29,9 +29,12 @@ ARMATURE = {"MX": 0.01, "AX": 0.002}
 #: rule out much more than 0.5) and of the ball's felt.
 FOOT_FRICTION = 0.5
 BALL_FRICTION = 1.0
-#: Contact bits: the floor, box, body and feet are in WORLD_GROUP, fingers and palm in
-#: GRIP_GROUP, the ball in both.
-WORLD_GROUP, GRIP_GROUP = 1, 2
+#: Contact bits. The robot's geoms collide only with the scene, never with each other
+#: (its limbs are too far apart to touch): the body and the fingertip spheres (the feet)
+#: are ROBOT_BIT, the fingers and palm GRIP_BIT (they touch the ball only), and all have no
+#: conaffinity; the floor and box are SCENE_BIT with a conaffinity for ROBOT_BIT; the ball
+#: collides with all three.
+ROBOT_BIT, GRIP_BIT, SCENE_BIT = 1, 2, 4
 
 
 @dataclass(frozen=True)
@@ -65,12 +68,16 @@ def _f(values) -> str:
 
 def _shape(body: ET.Element, shape: Shape) -> None:
     attrs = {"name": shape.name} if shape.name else {}
-    if not shape.contact:
+    # Only the manipulator grasps: the other limbs' finger pads are drawn but never collide.
+    pad_of_a_walker = "_pad_" in shape.name and not shape.name.startswith(MANIPULATOR_LIMB + "_")
+    if not shape.contact or pad_of_a_walker:
         attrs.update(contype="0", conaffinity="0")
     elif shape.kind == "capsule" or shape.name.endswith("palm"):
-        # Fingers and palm touch the ball (and each other), never the floor: the feet are
-        # the fingertip spheres.
-        attrs.update(contype=str(GRIP_GROUP), conaffinity=str(GRIP_GROUP), condim="4")
+        # Fingers and palm touch the ball, never the floor: the feet are the fingertip
+        # spheres.
+        attrs.update(contype=str(GRIP_BIT), conaffinity="0", condim="4")
+    else:
+        attrs.update(contype=str(ROBOT_BIT), conaffinity="0")
     if shape.kind == "capsule":
         ET.SubElement(body, "geom", type="capsule", fromto=_f(shape.a + shape.b),
                       size=f"{shape.radius:.9g}", **attrs)
@@ -128,15 +135,15 @@ def standing_height(model: RobotModel) -> float:
 def _box(world: ET.Element, scene: Scene) -> None:
     box = ET.SubElement(world, "body", name="box", pos=_f((*scene.box_xy, 0.0)))
     half, wall, height = scene.box_inner / 2, scene.box_wall, scene.box_height
+    scenery = {"contype": str(SCENE_BIT), "conaffinity": str(ROBOT_BIT), "rgba": "0.6 0.4 0.2 1"}
     ET.SubElement(box, "geom", name="box_floor", type="box", pos=_f((0, 0, wall / 2)),
-                  size=_f((half + wall, half + wall, wall / 2)), rgba="0.6 0.4 0.2 1")
+                  size=_f((half + wall, half + wall, wall / 2)), **scenery)
     for name, pos, size in (
             ("box_north", (0, half + wall / 2, height / 2), (half + wall, wall / 2, height / 2)),
             ("box_south", (0, -half - wall / 2, height / 2), (half + wall, wall / 2, height / 2)),
             ("box_east", (half + wall / 2, 0, height / 2), (wall / 2, half, height / 2)),
             ("box_west", (-half - wall / 2, 0, height / 2), (wall / 2, half, height / 2))):
-        ET.SubElement(box, "geom", name=name, type="box", pos=_f(pos), size=_f(size),
-                      rgba="0.6 0.4 0.2 1")
+        ET.SubElement(box, "geom", name=name, type="box", pos=_f(pos), size=_f(size), **scenery)
 
 
 def to_mjcf(model: RobotModel, scene: Scene | None = None, timestep: float = DEFAULT_TIMESTEP,
@@ -161,7 +168,8 @@ def to_mjcf(model: RobotModel, scene: Scene | None = None, timestep: float = DEF
     ET.SubElement(asset, "material", name="grid", texture="grid", texrepeat="8 8")
     world = ET.SubElement(root, "worldbody")
     ET.SubElement(world, "light", pos="0 0 4", dir="0 0 -1", directional="true")
-    ET.SubElement(world, "geom", name="floor", type="plane", size="5 5 0.1", material="grid")
+    ET.SubElement(world, "geom", name="floor", type="plane", size="5 5 0.1", material="grid",
+                  contype=str(SCENE_BIT), conaffinity=str(ROBOT_BIT))
     children: dict[str, list[Link]] = {}
     for link in model.links:
         if link.parent is not None:
@@ -181,15 +189,11 @@ def to_mjcf(model: RobotModel, scene: Scene | None = None, timestep: float = DEF
         ET.SubElement(ball, "freejoint", name="ball")
         ET.SubElement(ball, "geom", name="ball", type="sphere", size=f"{scene.ball_radius:g}",
                       mass=f"{scene.ball_mass:g}",
-                      contype=str(WORLD_GROUP | GRIP_GROUP), conaffinity=str(WORLD_GROUP | GRIP_GROUP), condim="4",
+                      contype=str(SCENE_BIT), conaffinity=str(ROBOT_BIT | GRIP_BIT | SCENE_BIT),
+                      condim="4",
                       friction=f"{BALL_FRICTION:g} 0.02 0.002",
                       rgba="0.8 0.9 0.1 1")
         _box(world, scene)
-    contact = ET.SubElement(root, "contact")
-    for limb in LIMBS:
-        ET.SubElement(contact, "exclude", body1=f"{limb}_finger_a", body2=f"{limb}_finger_b")
-        ET.SubElement(contact, "exclude", body1="base_link", body2=f"{limb}_finger_a")
-        ET.SubElement(contact, "exclude", body1="base_link", body2=f"{limb}_finger_b")
     equality = ET.SubElement(root, "equality")
     for link in model.links:
         if link.joint is not None and link.joint.mimic:
