@@ -100,3 +100,15 @@ def test_the_paper_task_session_ends_with_the_ball_in_the_box(tmp_path):
     metrics = report["metrics"]
     assert 81 <= round(metrics["walk_to_goal_time"]) <= 332, metrics
     assert 54 <= round(metrics["walk_to_start_time"]) <= 121, metrics
+
+
+def test_physics_reports_of_a_pool_are_those_of_one_replay_at_a_time(tmp_path):
+    from morphoarms_ros.session.bags import BagError
+    from morphoarms_ros.twin.replay import physics_reports, replay_physics
+
+    alone = replay_physics(DEMO_BAG).physics
+    assert physics_reports([DEMO_BAG, DEMO_BAG], jobs=2) == [alone, alone]
+    with pytest.raises(BagError):
+        physics_reports([DEMO_BAG, tmp_path / "no_such_bag"], jobs=2)
+    with pytest.raises(ValueError, match="jobs must be at least 1"):
+        physics_reports([DEMO_BAG], jobs=0)

@@ -3,12 +3,16 @@
 :class:`PhysicsRun` is what ``replay_core(..., physics=...)`` attaches to the replay's
 core pipeline: the twin behind its simulated STM32 and an observer; ``stopped`` ends the
 replay at a tip-over. :func:`replay_physics` runs a bag that way and returns the replay's
-result with the ``physics`` report (see PhysicsObserver.report).
+result with the ``physics`` report (see PhysicsObserver.report);
+:func:`physics_reports` replays many bags that way on every core.
 """
 from __future__ import annotations
 
+import os
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Sequence
 
 from morphoarms_ros.twin.observer import PhysicsObserver
 from morphoarms_ros.twin.physics import DEFAULT_TIMESTEP, Twin
@@ -84,3 +88,23 @@ def replay_physics(bag_path: str | Path, settings=None, scene: str | None = "pap
     run = PhysicsRun(scene, timestep)
     result = replay_core(bag_path, settings, physics=run, **kwargs)
     return PhysicsReplay(result, run, run.report(result.report.primitives))
+
+
+def _physics_report(bag_path: str | Path, kwargs: dict) -> dict:
+    return replay_physics(bag_path, **kwargs).physics
+
+
+def physics_reports(bag_paths: Sequence[str | Path], jobs: int | None = None,
+                    **kwargs) -> list[dict]:
+    """The ``physics`` report of each bag, in order, replayed as replay_physics does
+    (``kwargs`` go to it) in a pool of ``jobs`` processes (default: every core), one twin
+    per process: a replay is CPU-bound in one thread, so a study of many sessions runs
+    on all cores. The first error of a bag is raised."""
+    if jobs is None:
+        jobs = os.cpu_count() or 1
+    if jobs < 1:
+        raise ValueError(f"jobs must be at least 1, got {jobs}")
+    if jobs == 1 or len(bag_paths) <= 1:
+        return [_physics_report(bag, kwargs) for bag in bag_paths]
+    with ProcessPoolExecutor(max_workers=min(jobs, len(bag_paths))) as pool:
+        return list(pool.map(_physics_report, bag_paths, [kwargs] * len(bag_paths)))
