@@ -110,6 +110,27 @@ def test_masses_add_up_to_the_papers_and_torques_are_the_manufacturers(urdf):
                 specs[servo].stall_torque_nm)
 
 
+def test_the_robot_collides_only_with_the_scene_and_only_the_manipulator_grasps():
+    mj = mujoco.MjModel.from_xml_string(to_mjcf(MODEL, SCENES["paper_task"]))
+
+    def collide(a: str, b: str) -> bool:
+        ga, gb = mj.geom(a), mj.geom(b)
+        return bool(ga.contype[0] & gb.conaffinity[0] or gb.contype[0] & ga.conaffinity[0])
+
+    robot = [mj.geom(g).name for g in range(mj.ngeom)
+             if mj.geom_bodyid[g] not in (0, mj.body("ball").id, mj.body("box").id)
+             and mj.geom(g).name]
+    assert not any(collide(a, b) for a in robot for b in robot)
+    for limb in LIMBS:
+        for scenery in ("floor", "box_floor", "box_north", "ball"):
+            assert collide(f"{limb}_foot_a", scenery) and collide(f"{limb}_foot_b", scenery)
+        assert collide(f"{limb}_finger_a_geom", "ball") and collide(f"{limb}_palm", "ball")
+        assert not collide(f"{limb}_finger_a_geom", "floor") and not collide(f"{limb}_palm", "floor")
+        pads_grasp = collide(f"{limb}_finger_a_pad_upper", "ball")
+        assert pads_grasp == (limb == "front"), limb
+    assert collide("body", "floor") and collide("ball", "floor") and collide("ball", "box_south")
+
+
 def test_the_scene_holds_the_ball_and_the_box_where_the_paper_says():
     scene = SCENES["paper_task"]
     mj = mujoco.MjModel.from_xml_string(to_mjcf(MODEL, scene))
