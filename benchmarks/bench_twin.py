@@ -6,7 +6,7 @@ paper's durations) is written to a temporary bag; then:
 
 - speed: ``morphoarms replay BAG --physics --json R`` as a process (what the user types:
   default options, start-up included), ``--runs`` times; wall and CPU time, the real-time
-  ratio of each, and the load average of the machine before each run (aim > 20x wall);
+  ratio of each, and the load average of the machine before each run (aim > 40x wall);
 - MuJoCo's floor for this model, no Python in the loop, at the default time step: the
   robot standing (``mj_step(m, d, nstep=N)``) and the session's own control sequence (the
   goals the twin's servos got in the replay, step by step) through ``mujoco.rollout``;
@@ -229,7 +229,7 @@ def main() -> int:
                   f"{length / cpu:.1f}x |", flush=True)
         best, median = min(walls), statistics.median(walls)
         print(f"\nwall: best {best:.1f} s = {length / best:.1f}x, median {median:.1f} s = "
-              f"{length / median:.1f}x real time (aim > 20x); CPU: best {min(cpus):.1f} s = "
+              f"{length / median:.1f}x real time (aim > 40x); CPU: best {min(cpus):.1f} s = "
               f"{length / min(cpus):.1f}x, median {statistics.median(cpus):.1f} s = "
               f"{length / statistics.median(cpus):.1f}x; load average now {os.getloadavg()[0]:.2f}")
 
