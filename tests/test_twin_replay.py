@@ -106,9 +106,15 @@ def test_physics_reports_of_a_pool_are_those_of_one_replay_at_a_time(tmp_path):
     from morphoarms_ros.session.bags import BagError
     from morphoarms_ros.twin.replay import physics_reports, replay_physics
 
-    alone = replay_physics(DEMO_BAG).physics
-    assert physics_reports([DEMO_BAG, DEMO_BAG], jobs=2) == [alone, alone]
+    step = write_scripted_session(tmp_path / "step", [(1.0, "right", "step_forward")], rate=30.0)
+    tip = write_scripted_session(tmp_path / "tip", [(1.0, "left", "switch_mode", Mode.LOCOMOTION)],
+                                 rate=30.0, **{"manipulation.side_angle": 0.0,
+                                               "manipulation.upper_arm": 0.78,
+                                               "manipulation.forearm": -0.3})
+    alone = [replay_physics(bag, scene=None).physics for bag in (step, tip)]
+    assert alone[0]["tipped_over"] is False and alone[1]["tipped_over"] is True
+    assert physics_reports([step, tip], jobs=2, scene=None) == alone
     with pytest.raises(BagError):
-        physics_reports([DEMO_BAG, tmp_path / "no_such_bag"], jobs=2)
+        physics_reports([step, tmp_path / "no_such_bag"], jobs=2, scene=None)
     with pytest.raises(ValueError, match="jobs must be at least 1"):
-        physics_reports([DEMO_BAG], jobs=0)
+        physics_reports([step], jobs=0)
