@@ -12,6 +12,12 @@ from pathlib import Path
 from typing import Callable, Iterator
 
 REPO = Path(__file__).resolve().parent.parent
+#: The hang guard (pytest-timeout) of a test whose work itself takes minutes on a loaded
+#: 2-core machine: a colcon build, a paper-length physics or lockstep replay. Every other
+#: test has pyproject.toml's 300 s. A guard, not a timing goal: such a test waits on its
+#: process, and only a hang should reach it.
+LONG_WORK_TIMEOUT = 1200
+
 VENV_BIN = Path(sys.executable).parent
 
 

@@ -12,9 +12,10 @@ from pathlib import Path
 
 import pytest
 
-from helpers import REPO, wait_for
+from helpers import LONG_WORK_TIMEOUT, REPO, wait_for
 
-pytestmark = [pytest.mark.slow, pytest.mark.ros]
+# The module's colcon build runs inside its first test's guard.
+pytestmark = [pytest.mark.slow, pytest.mark.ros, pytest.mark.timeout(LONG_WORK_TIMEOUT)]
 
 NODES = sorted(name for name, target in
                tomllib.loads((REPO / "pyproject.toml").read_text())["project"]["scripts"].items()

@@ -16,7 +16,7 @@ from morphoarms_ros.session.core_replay import replay_core, settings_for_bag
 from morphoarms_ros.session.scripted import (SHORT_SESSION, SHORT_SESSION_PARAMS, SHORT_SESSION_S,
                                              task_round, task_session_gestures,
                                              write_scripted_session)
-from tests.helpers import process, wait_for
+from tests.helpers import LONG_WORK_TIMEOUT, process, wait_for
 
 pytestmark = [pytest.mark.ros]
 
@@ -49,6 +49,7 @@ def test_lockstep_report_equals_core_mode_on_the_demo_session():
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(LONG_WORK_TIMEOUT)
 def test_lockstep_report_equals_core_mode_on_a_long_session_ticks_profile(tmp_path):
     from morphoarms_ros.session.lockstep import replay_lockstep
 

@@ -35,10 +35,13 @@ TIME_SCALE = 0.5
 
 
 def _wait(browser, script: str, timeout: float = TIMEOUT):
-    """Wait until ``script`` (a JavaScript expression) is truthy on the page; its value."""
+    """Wait until ``script`` (a JavaScript expression) is truthy on the page; its value. A
+    probe that a starved renderer answers too late is asked again, within ``timeout``."""
+    from selenium.common.exceptions import TimeoutException
     from selenium.webdriver.support.ui import WebDriverWait
 
-    return WebDriverWait(browser, timeout, poll_frequency=0.05).until(
+    return WebDriverWait(browser, timeout, poll_frequency=0.05,
+                         ignored_exceptions=(TimeoutException,)).until(
         lambda b: b.execute_script(f"return {script};"), message=f"page never showed: {script}")
 
 
@@ -154,8 +157,10 @@ def test_the_page_follows_a_scripted_operator(robot_up, ros_context):
             worst = max(abs(rendered["joints"][name] - value) for name, value in published.items())
             return rendered, worst
 
+        from selenium.common.exceptions import TimeoutException
         from selenium.webdriver.support.ui import WebDriverWait
-        rendered, worst = WebDriverWait(browser, TIMEOUT, 0.1).until(
+        rendered, worst = WebDriverWait(browser, TIMEOUT, 0.1,
+                                        ignored_exceptions=(TimeoutException,)).until(
             lambda b: drawn_matches_joint_states(), message="the page never drew a /joint_states message")
         assert math.degrees(worst) < 1.0
         model = browser.execute_script("return window.station.model.robot;")

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from helpers import console_script
+from helpers import LONG_WORK_TIMEOUT, console_script
 from morphoarms_ros.session.scripted import write_scripted_session
 from morphoarms_ros.vocabulary import Mode
 
@@ -75,6 +75,7 @@ def test_physics_without_mujoco_says_how_to_install_it():
 PAPER_TASK = REPO / "data" / "paper_task_session"
 
 
+@pytest.mark.timeout(LONG_WORK_TIMEOUT)
 def test_the_paper_task_session_ends_with_the_ball_in_the_box(tmp_path):
     # scripts/make_paper_task_session.py wrote the bag by gesturing through the real
     # pipeline while watching the twin; the replay of what it recorded must put the ball

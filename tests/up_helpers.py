@@ -79,6 +79,10 @@ def up_children(pid: int) -> dict[str, int]:
     return found
 
 
+#: How long one page load or one script may take before WebDriver gives up (a hang guard).
+BROWSER_TIMEOUT = 180
+
+
 def station_browser():
     chromium, driver = shutil.which("chromium"), shutil.which("chromedriver")
     if not (chromium and driver):
@@ -92,4 +96,8 @@ def station_browser():
     for argument in ("--headless=new", "--no-sandbox", "--disable-gpu", "--window-size=1500,1000",
                      "--disable-dev-shm-usage", "--no-first-run", "--disable-extensions"):
         options.add_argument(argument)
-    return webdriver.Chrome(service=Service(driver), options=options)
+    browser = webdriver.Chrome(service=Service(driver), options=options)
+    # A loaded 2-core machine can starve the renderer for longer than WebDriver's 30 s.
+    browser.set_script_timeout(BROWSER_TIMEOUT)
+    browser.set_page_load_timeout(BROWSER_TIMEOUT)
+    return browser
