@@ -21,8 +21,11 @@ CLOCK_MONOTONIC, the same in every process). Per accepted gesture:
     gesture pose heard -> /gesture_commands heard
     gait    command heard -> the first /joint_commands that moves a joint
     bridge  those joints heard -> the first goal frame read by the simulator (pty included)
+    gait + bridge   command heard -> that goal frame
 
-and the end-to-end sum, p50 / p99 / max over the gestures.
+and the end-to-end sum, p50 / p99 / max over the gestures. The listener hears a message
+after the node it goes to may already have acted on it, so "bridge" can be negative when
+this process is the slower subscriber; "gait + bridge" does not depend on it.
 
     scripts/ros-env.sh .venv/bin/python benchmarks/bench_latency.py [--count 40 | --quick]
         [--setup robot|bare|both] [--hogs 0,2]
@@ -52,7 +55,7 @@ os.environ.setdefault("ROS_DOMAIN_ID", str(os.getpid() % 100 + 1))
 #: Seconds between gestures: a step that changes direction takes 6.4 s at the servos' speed.
 GESTURE_PERIOD = 7.0
 SAMPLE_RATE = 100.0
-HOPS = ("relay", "gesture", "gait", "bridge", "end to end")
+HOPS = ("relay", "gesture", "gait", "bridge", "gait + bridge", "end to end")
 
 
 def _free_port(kind: int) -> int:
@@ -178,7 +181,7 @@ def hop_times(heard: dict[str, list], sends: list[tuple[float, float]],
             continue
         t_frame = goal_times[g]
         values = [("gait", t_joints - t_gesture), ("bridge", t_frame - t_joints),
-                  ("end to end", t_frame - t_sent)]
+                  ("gait + bridge", t_frame - t_gesture), ("end to end", t_frame - t_sent)]
         if t_pose is not None:
             values += [("relay", t_pose - t_sent), ("gesture", t_gesture - t_pose)]
         for name, value in values:
