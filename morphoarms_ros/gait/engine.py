@@ -163,16 +163,6 @@ class GaitEngine:
             return dict(self._pose)
         return self._active.trajectory.sample(t - self._active.t_start)
 
-    def goal(self, t: float, lead: float) -> dict[str, float]:
-        """The joint goals to send at ``t``: the plan ``lead`` seconds ahead, never past the
-        running primitive's end (which stays at its own time; :meth:`sample` is the plan at
-        ``t``)."""
-        self._advance(t)
-        active = self._active
-        if active is None:
-            return dict(self._pose)
-        return active.trajectory.sample(min(t + lead, active.t_end) - active.t_start)
-
     def status(self, t: float) -> EngineStatus:
         self._advance(t)
         active = self._active
@@ -329,11 +319,8 @@ class GaitLoop:
     calls the same methods on the same tick grid.
 
     Policy: joint goals every tick while a primitive runs and on the tick after it ended
-    (its final pose), otherwise at ``idle_publish_rate`` (once on becoming idle if 0), and
-    at once when a command is accepted; the status whenever it changed, and at
-    ``status_rate``. The goals sent at ``t`` are the plan one control period ahead: a servo
-    moves to its goal during the period after it is sent, so the robot follows the plan
-    instead of lagging it by a period, and the first goal of a command already moves."""
+    (its final pose), otherwise at ``idle_publish_rate`` (once on becoming idle if 0);
+    the status whenever it changed, and at ``status_rate``."""
 
     def __init__(self, config: GaitConfig, mode: Mode = Mode.LOCOMOTION,
                  pose: Mapping[str, float] | None = None):
@@ -364,11 +351,11 @@ class GaitLoop:
 
     def command(self, word: str, t: float) -> tuple[CommandResult, GaitOutputs]:
         result = self.engine.command(word, t)
-        return result, self._outputs(t, publish=result.accepted)
+        return result, self._outputs(t, publish=False)
 
     def set_mode(self, mode: Mode, t: float) -> tuple[CommandResult, GaitOutputs]:
         result = self.engine.set_mode(mode, t)
-        return result, self._outputs(t, publish=result.accepted)
+        return result, self._outputs(t, publish=False)
 
     def stop(self, t: float) -> tuple[CommandResult, GaitOutputs]:
         """Stop and publish the held pose at once (the bridge sends it on the next write)."""
@@ -384,7 +371,7 @@ class GaitLoop:
     def _outputs(self, t: float, publish: bool) -> GaitOutputs:
         joints = body = None
         if publish:
-            joints = self.engine.goal(t, self.control_period)
+            joints = self.engine.sample(t)
             body = self.body.update(joints, t)
             self._last_joint_publish = t
         status = self.engine.status(t)
