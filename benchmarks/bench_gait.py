@@ -61,6 +61,25 @@ def bench_planning(repeats: int) -> bool:
     return ok
 
 
+def bench_gait_types(repeats: int) -> None:
+    """A step from stance on every gait type: what a command waits for before it moves."""
+    from morphoarms_ros.gait.config import GAIT_TYPES
+
+    print(f"step_forward from stance per gait type, {repeats} runs each (ms): median p99 max")
+    shipped = GaitConfig.from_files()
+    for gait_type in GAIT_TYPES:
+        config = GaitConfig.from_params({**shipped.params, "gait.type": gait_type})
+        engine = GaitEngine(config)
+        pose = start_pose(config, Mode.LOCOMOTION)
+        runs = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            engine.plan("step_forward", Mode.LOCOMOTION, pose)
+            runs.append((time.perf_counter() - t0) * 1e3)
+        print(f"  {gait_type:16s} {statistics.median(runs):7.2f} {percentile(runs, 99):7.2f} "
+              f"{max(runs):7.2f}")
+
+
 def bench_control_loop(seconds: float) -> None:
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     import rclpy
@@ -113,6 +132,7 @@ def main() -> int:
     parser.add_argument("--quick", action="store_true", help="fewer runs, a short control-loop test")
     args = parser.parse_args()
     ok = bench_planning(20 if args.quick else 200)
+    bench_gait_types(5 if args.quick else 30)
     bench_control_loop(3.0 if args.quick else 20.0)
     return 0 if ok else 1
 
