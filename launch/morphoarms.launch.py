@@ -147,7 +147,6 @@ def _actions(context):
                 parameters.append(overrides)
             actions.append(Node(package="morphoarms_ros", executable=launch.executable,
                                 name=launch.name, parameters=parameters, output="screen",
-                                prefix=f"nice -n {launch.nice}" if launch.nice else None,
                                 respawn=respawn, respawn_delay=delay))
     return actions
 

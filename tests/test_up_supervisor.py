@@ -130,36 +130,3 @@ def test_a_process_that_ignores_sigint_is_ended_and_reported(tmp_path):
     text = out.getvalue()
     assert "stubborn did not stop on SIGINT" in text
     assert text.strip().endswith("error: stubborn did not stop on SIGINT and had to be ended")
-
-
-def test_a_viewer_starts_nicer_than_the_control_path(tmp_path):
-    """The table's niceness reaches the process: the viewers yield the CPU to the nodes
-    between the operator's hand and the servos."""
-    import os
-
-    from morphoarms_ros.bringup.table import NODES, VIEWER_NICE
-
-    nice = {entry.name: entry.nice for entry in NODES}
-    assert nice["operator_station"] == nice["tf_publisher_node"] == VIEWER_NICE > 0
-    assert all(nice[name] == 0 for name in ("mocap_relay_node", "gesture_node", "gait_node",
-                                            "serial_bridge_node", "twin_node"))
-    report = ("import os, pathlib, signal, sys, time; pathlib.Path(sys.argv[1]).write_text(str(os.nice(0)))\n"
-              "signal.signal(signal.SIGINT, lambda *a: sys.exit(0))\n"
-              "while True: time.sleep(0.05)")
-    launches = [Launch(name, "morphoarms", sys.executable, arguments=("-c", report, str(tmp_path / name)),
-                       nice=value) for name, value in (("control", 0), ("viewer", VIEWER_NICE))]
-    stop = threading.Event()
-    supervisor = Supervisor(launches, _ready_when(tmp_path), policy=FAST, out=io.StringIO())
-    runner = threading.Thread(target=supervisor.run, args=(stop,))
-    runner.start()
-    try:
-        from helpers import wait_for
-
-        assert wait_for(lambda: all((tmp_path / l.name).exists() and (tmp_path / l.name).read_text()
-                                    for l in launches), 30)
-    finally:
-        stop.set()
-        runner.join(timeout=30)
-    own = os.nice(0)
-    assert int((tmp_path / "control").read_text()) == own
-    assert int((tmp_path / "viewer").read_text()) == min(19, own + VIEWER_NICE)

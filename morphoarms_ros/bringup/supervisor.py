@@ -86,15 +86,6 @@ def _die_with_parent() -> None:
         pass
 
 
-def _child_setup(nice: int) -> Callable[[], None]:
-    """What a child runs before its program: :func:`_die_with_parent`, then its niceness."""
-    def setup() -> None:
-        _die_with_parent()
-        if nice:
-            os.nice(nice)
-    return setup
-
-
 class Supervisor:
     def __init__(self, launches: Sequence[Launch], is_ready: Callable[[Launch], bool],
                  bin_dir: Path | None = None, policy: Policy = Policy(),
@@ -140,7 +131,7 @@ class Supervisor:
             child.proc = subprocess.Popen(
                 child.launch.argv(self._bin_dir), env=self._env, stdin=subprocess.DEVNULL,
                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, bufsize=1,
-                start_new_session=True, preexec_fn=_child_setup(child.launch.nice))
+                start_new_session=True, preexec_fn=_die_with_parent)
         except OSError as exc:
             raise StartError(f"{child.name} could not start: {exc}") from None
         child.reader = threading.Thread(target=self._read, args=(child, child.proc.stdout),

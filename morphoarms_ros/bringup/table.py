@@ -31,13 +31,7 @@ class NodeEntry:
     purpose: str
     #: Which ``up`` flag adds it (None: always runs).
     flag: str | None = None
-    #: Niceness it starts with: the viewers yield the CPU to the control path.
-    nice: int = 0
 
-
-#: The niceness of what only shows the robot (/tf, the station, Foxglove): on the operator's
-#: 2-core PC these cost a core between them, and a command must not wait behind them.
-VIEWER_NICE = 10
 
 #: Start order; the reverse is the stop order (bridge after the nodes that feed it, the
 #: simulated STM32 after the bridge).
@@ -54,9 +48,9 @@ NODES: tuple[NodeEntry, ...] = (
     # The robot on /tf: the URDF's joints (unless robot_state_publisher does them), the
     # body in odom and the world, the scene's markers.
     NodeEntry("tf_publisher_node", "tf_publisher_node", ("tf_publisher.yaml",),
-              "robot_description, /tf, /tf_static, scene markers", nice=VIEWER_NICE),
+              "robot_description, /tf, /tf_static, scene markers"),
     NodeEntry("operator_station", "operator_station", ("station.yaml",), "the browser station",
-              flag="station", nice=VIEWER_NICE),
+              flag="station"),
 )
 
 #: Without physics the STM32 simulator is a ``morphoarms`` subcommand, not a node; it
@@ -118,8 +112,6 @@ class Launch:
     params_files: tuple[Path, ...] = ()
     overrides: Mapping[str, object] = field(default_factory=dict)
     arguments: tuple[str, ...] = ()
-    #: Niceness added when it starts (NodeEntry.nice).
-    nice: int = 0
 
     def argv(self, bin_dir: Path | None = None) -> list[str]:
         """The command line that starts it (console scripts looked up in ``bin_dir``)."""
@@ -207,20 +199,17 @@ def plan(options: Options, config_dir: Path | None = None,
         if entry.name == "tf_publisher_node" and rsp is not None:
             if not options.description_file:
                 raise ValueError("robot_state_publisher needs a params file for robot_description")
-            launches.append(Launch(RSP_NAME, "node", str(rsp), (Path(options.description_file),),
-                                   nice=entry.nice))
+            launches.append(Launch(RSP_NAME, "node", str(rsp), (Path(options.description_file),)))
             tf_overrides = {"robot_state": False}  # only the body frames and the markers
         files = tuple(folder / name for name in entry.params_files)
         overrides = {"serial_bridge_node": bridge_overrides, TWIN_NAME: sim_overrides,
                      "tf_publisher_node": tf_overrides,
                      "mocap_relay_node": relay_overrides,
                      "operator_station": station_overrides}.get(entry.name, {})
-        launches.append(Launch(entry.name, "node", entry.executable, files, dict(overrides),
-                               nice=entry.nice))
+        launches.append(Launch(entry.name, "node", entry.executable, files, dict(overrides)))
     if options.foxglove_port is not None:
         launches.append(Launch(FOXGLOVE_NAME, "morphoarms", "morphoarms",
-                               arguments=("foxglove", "--port", str(options.foxglove_port)),
-                               nice=VIEWER_NICE))
+                               arguments=("foxglove", "--port", str(options.foxglove_port))))
     return launches
 
 
