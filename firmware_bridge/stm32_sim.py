@@ -12,8 +12,9 @@ import math
 import os
 import random
 import select
-import sys
+import stat
 import struct
+import sys
 import threading
 import time
 import tty
@@ -323,6 +324,20 @@ class _Pty:
 FRAME_LOG_ENV = "MORPHOARMS_SIM_FRAME_LOG"
 
 
+def _open_frame_log(path: str):
+    """The frame log, appended to (never through a symlink, only a regular file); OSError
+    naming the path and where it came from."""
+    try:
+        fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT | os.O_NOFOLLOW, 0o644)
+    except OSError as exc:
+        raise OSError(f"the frame log {path} (${FRAME_LOG_ENV}) cannot be opened: "
+                      f"{exc.strerror}") from None
+    if not stat.S_ISREG(os.fstat(fd).st_mode):
+        os.close(fd)
+        raise OSError(f"the frame log {path} (${FRAME_LOG_ENV}) is not a regular file")
+    return os.fdopen(fd, "a", buffering=1)
+
+
 class PtySimulator:
     """Serve a :class:`Stm32Sim` on a pty pair; ``path`` is what the bridge opens (the
     symlink when ``link`` is given). ``vanish(seconds)`` closes the pair and opens a new
@@ -333,7 +348,7 @@ class PtySimulator:
                  replace_link: bool = False, frame_log: str | None = None):
         self.sim = sim
         frame_log = frame_log if frame_log is not None else os.environ.get(FRAME_LOG_ENV, "")
-        self._frame_log = open(frame_log, "a", buffering=1) if frame_log else None
+        self._frame_log = _open_frame_log(frame_log) if frame_log else None
         self.link = link
         # Only a symlink found at ``link`` on start may be replaced, and only if asked;
         # afterwards only the symlink this simulator made (never someone else's path).

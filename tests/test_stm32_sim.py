@@ -137,3 +137,14 @@ def test_the_frame_log_has_each_frame_read_with_its_time_and_command(tmp_path, m
     lines = [line.split() for line in log.read_text().splitlines()]
     assert [int(cmd) for _, cmd in lines] == [morphogear.TORQUE_ENABLE, morphogear.READ_TORQUES]
     assert all(before <= float(t) <= time.monotonic() for t, _ in lines)
+
+
+def test_the_frame_log_is_never_written_through_a_symlink(tmp_path):
+    target = tmp_path / "users_file"
+    target.write_text("keep me\n")
+    (tmp_path / "log").symlink_to(target)
+    with pytest.raises(OSError, match=r"frame log .*log \(\$MORPHOARMS_SIM_FRAME_LOG\) cannot be opened"):
+        PtySimulator(Stm32Sim("morphogear"), frame_log=str(tmp_path / "log"))
+    with pytest.raises(OSError, match="not a regular file|cannot be opened"):
+        PtySimulator(Stm32Sim("morphogear"), frame_log=str(tmp_path))
+    assert target.read_text() == "keep me\n"
