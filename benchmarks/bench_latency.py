@@ -36,7 +36,6 @@ import argparse
 import bisect
 import os
 import re
-import signal
 import socket
 import statistics
 import subprocess
@@ -67,16 +66,6 @@ def _free_port(kind: int) -> int:
 def _percentile(values: list[float], q: float) -> float:
     ordered = sorted(values)
     return ordered[min(len(ordered) - 1, int(round(q * (len(ordered) - 1))))]
-
-
-def _stop(proc: subprocess.Popen, timeout: float = 60) -> None:
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(timeout=timeout)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
 
 
 class Listener:
@@ -224,9 +213,11 @@ class RobotSide:
             "up exited:\n" + "\n".join(self.output.lines[-40:])
 
     def close(self) -> None:
+        from up_helpers import stop
+
         if self.page is not None:
             self.page.quit()
-        _stop(self.proc)
+        stop(self.proc)
 
 
 class BareNodes:

@@ -22,7 +22,6 @@ import argparse
 import os
 import re
 import shutil
-import signal
 import statistics
 import subprocess
 import sys
@@ -33,7 +32,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 
-from up_helpers import Output, station_browser, up_children  # noqa: E402
+from up_helpers import Output, station_browser, stop, up_children  # noqa: E402
 
 BIN = Path(sys.executable).parent
 LATENCY_AIM_MS = 100.0
@@ -46,16 +45,6 @@ def percentile(values, q):
 
 def browser():
     return station_browser()  # the tests' one way to start chromium
-
-
-def stop(proc, timeout=60):
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(timeout=timeout)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
 
 
 def bench_latency(count: int) -> bool:

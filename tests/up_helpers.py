@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import re
 import shutil
+import signal
 import subprocess
 import threading
 from pathlib import Path
@@ -21,6 +22,17 @@ def start_up(*args, env=None, **kwargs) -> subprocess.Popen:
     return subprocess.Popen([str(VENV_BIN / "morphoarms"), "up", *args], stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True,
                             env=dict(os.environ, PYTHONUNBUFFERED="1", **(env or {})), **kwargs)
+
+
+def stop(proc: subprocess.Popen, timeout: float = 60) -> None:
+    """Ctrl-C a process (``up`` stops its nodes in order on it); kill it after ``timeout``."""
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
 
 
 class Output:
