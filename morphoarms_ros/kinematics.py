@@ -185,7 +185,9 @@ def inverse_kinematics_many(limb: str, targets, geometry: LimbGeometry,
     usable = np.stack(usable)
     bad = ~np.isfinite(targets).all(1) | (horizontal < 1e-9) | ~usable.any(0)
     if bad.any():
-        inverse_kinematics(limb, tuple(targets[int(np.argmax(bad))]), geometry, None, near)
+        first = tuple(float(v) for v in targets[int(np.argmax(bad))])
+        inverse_kinematics(limb, first, geometry, None, near)  # raises the sentence for it
+        raise IKError(f"{limb}: target {first!r} has no solution")
     solutions = np.stack(candidates)                       # (4, N, 3)
     distance = ((solutions - np.asarray(tuple(near), dtype=float)) ** 2).sum(2)
     choice = np.where(usable, distance, np.inf).argmin(0)  # the first of equals, as min()
