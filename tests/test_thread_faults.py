@@ -1,5 +1,6 @@
 """Node threads outlive any one bad input (issue 21, item 1): every input path is fuzzed
-(datagrams of each UDP source, tracker frames, serial bytes), and afterwards the node must
+(datagrams of each UDP source, tracker frames, serial bytes, parameter sets, the station's
+HTTP requests), and afterwards the node must
 still do its job, not only be alive; an unexpected exception is counted and reported in
 /diagnostics; a thread that keeps failing ends its process non-zero."""
 from __future__ import annotations
@@ -25,6 +26,10 @@ from morphoarms_ros import topics
 from morphoarms_ros.mocap import build_vicon_datagram, json_line
 from morphoarms_ros.mocap.relay import MocapRelay, RelayConfig
 from morphoarms_ros.mocap.samples import TrackedObject, TrackerFrame
+from morphoarms_ros.gestures import load_gesture_config
+from morphoarms_ros.station.access import TOKEN_HEADER, access_policy
+from morphoarms_ros.station.server import BadRequest, StationServer
+from morphoarms_ros.station.state import StationState
 from morphoarms_ros.thread_faults import FATAL_EXIT, ThreadFaults
 
 GOOD_VICON = build_vicon_datagram(1, [("left_glove", (300.0, 200.0, 1000.0), (0.0, 0.0, 0.0)),
@@ -319,3 +324,216 @@ def test_the_pty_simulator_serves_on_after_an_unexpected_error(monkeypatch):
             assert runner._thread.is_alive()
         finally:
             os.close(fd)
+
+
+# -- the station: every request, and the threads that feed the page ----------------------
+
+
+@pytest.fixture(scope="module")
+def station():
+    """A real StationServer (aiohttp on loopback) whose buttons record what they were sent."""
+    pressed: list[tuple[str, dict]] = []
+
+    def action(name):
+        def run(body):
+            if not isinstance(body.get("mode", ""), str):
+                raise BadRequest("mode must be a string")
+            pressed.append((name, body))
+            return True, f"{name} done"
+        return run
+
+    server = StationServer(StationState(load_gesture_config()), lambda: {"robot": None},
+                           {name: action(name) for name in ("calibrate", "mode", "stop")},
+                           access_policy("127.0.0.1", False), port=0)
+    server.pressed = pressed
+    server.start()
+    yield server
+    server.close()
+
+
+def _exchange(port: int, data: bytes, quiet: float | None = None) -> bytes:
+    """``data`` on one connection; everything answered until the server closes it (or an
+    event stream's first event). With
+    ``quiet``: when nothing comes for that long (a request still waiting for its body),
+    end the input, so that the server must answer or close."""
+    with socket.create_connection(("127.0.0.1", port), timeout=quiet or 60) as sock:
+        try:
+            sock.sendall(data)
+        except OSError:  # the server may close first, having refused what it read
+            pass
+        answer = b""
+        while True:
+            try:
+                chunk = sock.recv(65536)
+            except TimeoutError:
+                if quiet is None:
+                    return answer
+                sock.settimeout(60)
+                quiet = None
+                try:
+                    sock.shutdown(socket.SHUT_WR)
+                except OSError:
+                    return answer
+                continue
+            except ConnectionResetError:
+                return answer
+            if not chunk:
+                return answer
+            answer += chunk
+            if b"text/event-stream" in answer and b"\ndata: " in answer:
+                return answer  # a viewer's stream: it never ends by itself
+
+
+def _statuses(answer: bytes) -> list[int]:
+    return [int(line.split(b" ", 2)[1]) for line in answer.split(b"\r\n")
+            if line.startswith((b"HTTP/1.1 ", b"HTTP/1.0 "))]
+
+
+def _station_still_works(server: StationServer) -> None:
+    port = server.port
+    answer = _exchange(port, f"GET /api/state HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\n"
+                             f"Connection: close\r\n\r\n".encode())
+    assert _statuses(answer) == [200] and json.loads(answer.split(b"\r\n\r\n", 1)[1])
+    before = len(server.pressed)
+    body = b'{"mode": "manipulation"}'
+    answer = _exchange(port, f"POST /api/mode HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\n"
+                             f"Content-Type: application/json\r\nContent-Length: {len(body)}\r\n"
+                             f"Connection: close\r\n\r\n".encode() + body)
+    assert _statuses(answer) == [200], answer
+    assert server.pressed[before:] == [("mode", {"mode": "manipulation"})]
+
+
+def _mostly(usual, unusual):
+    """``usual`` nine times in ten: most requests get past aiohttp's parser."""
+    return st.integers(0, 9).flatmap(lambda pick: unusual if pick == 9 else usual)
+
+
+header_names = st.sampled_from(["Content-Type", "Content-Length", "Transfer-Encoding", "Origin",
+                                "Sec-Fetch-Site", TOKEN_HEADER, "Connection", "Expect",
+                                "Upgrade", "Cookie", "Range", "Host"])
+header_values = _mostly(
+    st.sampled_from(["127.0.0.1:{port}", "localhost:{port}", "evil.example", "application/json",
+                     "application/json; charset=utf-8", "text/plain", "chunked", "gzip", "-1",
+                     "0", "99999999999999999999", "1e3", "close", "keep-alive", "100-continue",
+                     "websocket", "same-origin", "cross-site", "none", "http://127.0.0.1:{port}",
+                     "null", "bytes=0-1", "a" * 64]),
+    st.one_of(st.text(max_size=40), st.integers(-10, 10**6).map(str)))
+paths = _mostly(
+    st.sampled_from(["/", "/api/state", "/api/model", "/api/events", "/api/mode", "/api/stop",
+                     "/api/token", "/api/calibrate", "/api/torque", "/api/", "/api/../api/mode",
+                     "//api/mode", "/api/mode?x=1", "/api/mode#x", "/%00", "/%ff%fe", "*",
+                     "http://127.0.0.1/api/mode", "/" + "a" * 3000]),
+    st.text(min_size=1, max_size=60).map(lambda t: "/" + t))
+methods = _mostly(st.sampled_from(["GET", "HEAD", "POST"]),
+                  st.one_of(st.sampled_from(["PUT", "DELETE", "OPTIONS", "TRACE", "CONNECT",
+                                             "PRI", "get"]), st.text(max_size=8)))
+bodies = st.one_of(json_values.map(lambda v: json.dumps(v, allow_nan=True).encode()),
+                   st.binary(max_size=300),
+                   st.builds(lambda chunk: f"{len(chunk):x}\r\n".encode() + chunk + b"\r\n0\r\n\r\n",
+                             st.binary(max_size=80)))
+
+
+@st.composite
+def http_requests(draw, port: int):
+    method, path = draw(methods), draw(paths)
+    version = draw(_mostly(st.just("HTTP/1.1"), st.sampled_from(["HTTP/1.0", "HTTP/2.0", "HTTP/1.1 x", ""])))
+    lines = [f"{method} {path} {version}".rstrip()]
+    if draw(_mostly(st.just(True), st.just(False))):  # past the Host check, into the station
+        lines.append(f"Host: 127.0.0.1:{port}")
+    for name, value in draw(st.lists(st.tuples(header_names, header_values), max_size=6)):
+        lines.append(f"{name}: {value.replace('{port}', str(port))}")
+    body = draw(bodies)
+    if draw(st.booleans()):
+        lines.append(f"Content-Length: {len(body)}")
+    head = "\r\n".join(lines) + draw(_mostly(st.just("\r\n\r\n"), st.sampled_from(["\n\n", "\r\n", ""])))
+    return head.encode("utf-8", "surrogatepass") + body
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=list(HealthCheck))
+@given(data=st.data())
+def test_fuzzed_requests_never_escape_the_station(station, data):
+    raw = data.draw(_mostly(http_requests(station.port), st.binary(max_size=600)))
+    answer = _exchange(station.port, raw, quiet=1.0)
+    assert 500 not in _statuses(answer), (raw, answer)
+    assert station.faults.count == 0, station.faults.last
+
+
+def test_the_station_serves_on_after_fuzz_and_an_unexpected_error(station, monkeypatch):
+    _station_still_works(station)
+    state, port = station.state, station.port
+    real_snapshot = state.snapshot
+    failures = {"next": True, "calls": 0}
+
+    def snapshot(now):
+        failures["calls"] += 1
+        if failures["next"]:
+            failures["next"] = False
+            raise RuntimeError("a bug in the snapshot")
+        return real_snapshot(now)
+
+    monkeypatch.setattr(state, "snapshot", snapshot)
+    answer = _exchange(port, f"GET /api/state HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\n"
+                             f"Connection: close\r\n\r\n".encode())
+    assert _statuses(answer) == [500] and b"goes on serving" in answer
+    assert station.faults.count == 1 and "a bug in the snapshot" in station.faults.last
+    _station_still_works(station)
+
+    # The broadcast outlives a snapshot that fails: the viewer gets the one after it.
+    with socket.create_connection(("127.0.0.1", port), timeout=60) as sock:
+        sock.sendall(f"GET /api/events HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\n\r\n".encode())
+        received = b""
+        while received.count(b"data: ") < 1:
+            received += sock.recv(65536)
+        failures["next"], calls = True, failures["calls"]
+        state.on_ball((1.0, 2.0, 0.05), 1.0)      # a change: the broadcast makes a snapshot
+        while received.count(b"data: ") < 2:
+            chunk = sock.recv(65536)
+            assert chunk, "the event stream closed"
+            received += chunk
+    assert station.faults.count == 2 and failures["calls"] >= calls + 2
+    assert "station broadcast" in station.faults.last
+    _station_still_works(station)
+    station.faults.count = 0
+
+
+@pytest.mark.ros
+def test_the_station_node_reports_a_failed_request_in_diagnostics(ros_context, monkeypatch):
+    from morphoarms_ros.nodes.operator_station import OperatorStation
+
+    node = OperatorStation(context=ros_context, parameter_overrides=[
+        Parameter("port", value=0), Parameter("diagnostics_period", value=0.1)])
+    listener = rclpy.create_node("station_fault_listener", context=ros_context)
+    diagnostics: list[DiagnosticArray] = []
+    listener.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, diagnostics.append, 10)
+    real_model = node.server._model
+    monkeypatch.setattr(node.server, "_model", lambda: 1 / 0)
+
+    def reported():
+        for d in diagnostics:
+            status = d.status[0]
+            if {v.key: v.value for v in status.values}.get("thread_faults") == "1":
+                return status
+        return None
+
+    port = node.server.port
+    try:
+        with spinning(ros_context, node, listener):
+            answer = _exchange(port, f"GET /api/model HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\n"
+                                     f"Connection: close\r\n\r\n".encode())
+            assert _statuses(answer) == [500]
+            assert wait_for(lambda: reported() is not None)
+            status = reported()
+            assert status.level == DiagnosticStatus.ERROR and "ZeroDivisionError" in status.message
+            monkeypatch.setattr(node.server, "_model", real_model)
+            _station_still_works_over_http(port)
+    finally:
+        node.close()
+        node.destroy_node()
+        listener.destroy_node()
+
+
+def _station_still_works_over_http(port: int) -> None:
+    for path in ("/api/model", "/api/state"):
+        answer = _exchange(port, f"GET {path} HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\n"
+                                 f"Connection: close\r\n\r\n".encode())
+        assert _statuses(answer) == [200], answer[:200]

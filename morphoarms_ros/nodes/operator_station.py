@@ -35,6 +35,7 @@ from morphoarms_ros.station.access import access_policy
 from morphoarms_ros.station.params import STATION_PARAMETERS
 from morphoarms_ros.station.robot_model import parse_urdf, robot_urdf
 from morphoarms_ros.station.server import BadRequest, StationServer
+from morphoarms_ros.thread_faults import ThreadFaults
 from morphoarms_ros.station.state import StationState, gesture_view_config, yaw_of
 from morphoarms_ros.vocabulary import Hand, Mode
 
@@ -74,7 +75,8 @@ class OperatorStation(Node):
             self.state, lambda: self._model,
             {"calibrate": self._on_calibrate, "mode": self._on_mode, "torque": self._on_torque,
              "stop": self._on_stop, "gait_type": self._on_gait_type},
-            policy, p["interface"], p["port"], log=lambda line: self.get_logger().info(line))
+            policy, p["interface"], p["port"], log=lambda line: self.get_logger().info(line),
+            faults=ThreadFaults("operator_station", self.get_logger().error))
         for name in ("joint_states", "joint_commands"):
             self.create_subscription(
                 JointState, getattr(topics, name.upper()),
@@ -293,10 +295,15 @@ class OperatorStation(Node):
                   "streams": self.server.streams, "streams_evicted": self.server.streams_evicted,
                   "connections_evicted": self.server.connections_evicted,
                   "messages_refused": self._refused_messages + self.state.joints_refused,
-                  "view_only_without_token": self.server.policy.requires_token}
+                  "view_only_without_token": self.server.policy.requires_token,
+                  **self.server.faults.values()}
+        new_faults = self.server.faults.new_since_report()
+        level, message = (DiagnosticStatus.OK, f"serving {self.server.url}") if not new_faults else (
+            DiagnosticStatus.ERROR, f"{new_faults} unexpected error(s) in its threads since the "
+                                    f"last report (still serving): {self.server.faults.last}")
         self._diagnostics.publish(diagnostic_array(
-            self.get_clock().now().to_msg(), "operator_station: page", DiagnosticStatus.OK,
-            f"serving {self.server.url}", "morphoarms", values))
+            self.get_clock().now().to_msg(), "operator_station: page", level, message,
+            "morphoarms", values))
 
     def close(self) -> None:
         self.server.close()

@@ -40,6 +40,7 @@ from aiohttp import web
 
 from morphoarms_ros.station.access import TOKEN_HEADER, AccessPolicy, RefusalLog, allowed_hosts
 from morphoarms_ros.station.state import StationState, json_safe
+from morphoarms_ros.thread_faults import ThreadFaults
 
 STATIC = Path(__file__).with_name("static")
 FILES = {"/": ("index.html", "text/html; charset=utf-8"),
@@ -115,8 +116,12 @@ class StationServer:
     def __init__(self, state: StationState, model: Callable[[], dict],
                  actions: Mapping[str, Action], policy: AccessPolicy,
                  interface: str = "127.0.0.1", port: int = 8080,
-                 log: Callable[[str], None] | None = None) -> None:
+                 log: Callable[[str], None] | None = None,
+                 faults: ThreadFaults | None = None) -> None:
         self.state = state
+        #: Unexpected exceptions in the request handler, the broadcast and the watcher:
+        #: counted (the node's /diagnostics), answered 500 where a request is waiting.
+        self.faults = faults or ThreadFaults("operator_station", log)
         self.policy = policy
         self._model = model
         self._actions = dict(actions)
@@ -245,18 +250,23 @@ class StationServer:
     # -- the stream ----------------------------------------------------------------------
     def _watch(self) -> None:
         """Turns the state's thread condition into a wake-up of the event loop."""
-        seen = -1
+        seen = [-1]
         while not self._closing.is_set():
-            version = self.state.wait_for_change(seen, MAX_EVENT_INTERVAL)
-            if self._closing.is_set():
+            if self.faults.guard("station watcher", self._watch_once, seen) is False:
                 return
-            seen = version
-            if not self._streams:
-                continue  # nobody watches: the loop need not wake
-            try:
-                self._loop.call_soon_threadsafe(self._changed.set)
-            except RuntimeError:
-                return
+
+    def _watch_once(self, seen: list[int]) -> bool:
+        version = self.state.wait_for_change(seen[0], MAX_EVENT_INTERVAL)
+        if self._closing.is_set():
+            return False
+        seen[0] = version
+        if not self._streams:
+            return True  # nobody watches: the loop need not wake
+        try:
+            self._loop.call_soon_threadsafe(self._changed.set)
+        except RuntimeError:
+            return False
+        return True
 
     async def _broadcast(self) -> None:
         """One snapshot per event for every viewer: the latest wins for a slow page."""
@@ -275,13 +285,17 @@ class StationServer:
             if not self._streams:
                 continue
             now = time.monotonic()
-            data = json.dumps(json_safe(self.state.snapshot(now)), separators=(",", ":"),
-                              allow_nan=False)
-            payload = f"data: {data}\n\n".encode()
-            for stream in self._streams:
-                stream.payload = payload
-                stream.ready.set()
-            last_sent = now
+            if self.faults.guard("station broadcast", self._send_snapshot, now):
+                last_sent = now
+
+    def _send_snapshot(self, now: float) -> bool:
+        data = json.dumps(json_safe(self.state.snapshot(now)), separators=(",", ":"),
+                          allow_nan=False)
+        payload = f"data: {data}\n\n".encode()
+        for stream in self._streams:
+            stream.payload = payload
+            stream.ready.set()
+        return True
 
     def _admit(self, address: str) -> _Stream:
         """A new viewer; when full, the oldest viewer of the address with the most makes way."""
@@ -298,14 +312,15 @@ class StationServer:
         return stream
 
     async def _events(self, request):
+        # The first event at once: the page must not wait for the next change. Made before
+        # the stream opens, so that a failure is the request's (a 500, counted).
+        data = json.dumps(json_safe(self.state.snapshot(time.monotonic())),
+                          separators=(",", ":"), allow_nan=False)
         stream = self._admit(request.remote or "")
         response = web.StreamResponse(headers={**HEADERS, "Content-Type": "text/event-stream"})
         response.force_close()
         try:
             await response.prepare(request)
-            # The first event at once: the page must not wait for the next change.
-            data = json.dumps(json_safe(self.state.snapshot(time.monotonic())),
-                              separators=(",", ":"), allow_nan=False)
             await response.write(f"retry: {RETRY_MS}\ndata: {data}\n\n".encode())
             while not stream.evicted and not self._closing.is_set():
                 await stream.ready.wait()
@@ -352,6 +367,12 @@ class StationServer:
         self._busy.add(request.protocol)
         try:
             return await self._answer(request)
+        except (asyncio.CancelledError, web.HTTPException):
+            raise
+        except Exception as exc:  # noqa: BLE001 - one request must not cost the page
+            self.faults.record("station request", exc)
+            return self._respond(500, {"ok": False, "message": "the station failed on this request "
+                                       f"({type(exc).__name__}); it goes on serving"}, close=True)
         finally:
             self._busy.discard(request.protocol)
 
