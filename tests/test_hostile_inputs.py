@@ -239,12 +239,49 @@ def test_params_file_typos_are_reported(tmp_path, capsys):
     ["replay", str(DEMO_BAG), "--json", ""], ["replay", str(DEMO_BAG), "--picture", ""],
     ["replay", str(DEMO_BAG), "--serial", ""], ["replay", str(DEMO_BAG), "--record", " "],
     ["metrics", str(DEMO_BAG), "--json", ""], ["description", "-o", ""],
-    ["study", "score", "answers.csv", "--json", ""], ["study", "report", ".", "--out", ""]])
+    ["study", "score", "answers.csv", "--json", ""], ["study", "report", ".", "--out", ""],
+    ["replay", ""], ["replay", str(DEMO_BAG), "--expect", ""],
+    ["replay", str(DEMO_BAG), "--params", ""], ["replay", str(DEMO_BAG), "--left-topic", ""],
+    ["metrics", ""], ["demo", "--session", ""], ["demo", "--golden", ""], ["demo", "--params", ""],
+    ["gait", "step_forward", "--plot", ""], ["frames", "decode", "--profile", "ticks",
+                                                 "--config", "", "aa"],
+    ["mocap-sim", "--port", "9", "--script", ""], ["mocap-sim", "--port", "9", "--trajectory", ""],
+    ["mocap-sim", "--port", "9", "--host", ""], ["mocap-sim", "--port", "9", "--left-object", ""],
+    ["mocap-sim", "--port", "9", "--gait-params", ""], ["station", "--interface", ""],
+    ["station", "--token-file", ""], ["stm32-sim", "--link", ""],
+    ["up", "--station-interface", ""], ["up", "--station-token-file", ""]])
 def test_an_empty_path_is_an_error_not_a_default(argv, capsys):
     with pytest.raises(SystemExit) as caught:
         morphoarms(argv)
     assert caught.value.code == 2
     assert "is empty" in capsys.readouterr().err
+
+
+#: Options that take text with no argparse type, each checked later by its own command with
+#: a sentence of its own for "" (the test above, or its command's tests).
+CHECKED_BY_THEIR_COMMAND = {("doctor", "--port"), ("up", "--port"), ("frames encode", "--joints"),
+                            ("frames decode", "hex"), ("gait", "--set"), ("mocap-sim", "--axis-map"),
+                            ("demo", "--scene"), ("replay", "--scene"), ("stm32-sim", "--scene"),
+                            ("foxglove", "--interface"), ("record", "out"), ("record", "--ros-args")}
+
+
+def test_every_text_option_refuses_an_empty_value():
+    """The class, not the cases: an option or argument that takes text has a type that
+    refuses "" (``nonempty``, a number, a choice) unless its command checks it itself."""
+    import argparse
+
+    from morphoarms_ros.cli import build_parser
+
+    def untyped(parser, prefix):
+        for action in parser._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                for name, sub in action.choices.items():
+                    yield from untyped(sub, f"{prefix} {name}".strip())
+            elif (action.nargs != 0 and not action.choices and action.type in (None, str)
+                  and not isinstance(action, (argparse._HelpAction, argparse._VersionAction))):
+                yield prefix, (action.option_strings or [action.dest])[0]
+
+    assert set(untyped(build_parser(), "")) == CHECKED_BY_THEIR_COMMAND
 
 
 def test_an_empty_port_is_an_error_not_the_default(capsys):

@@ -21,17 +21,20 @@ def register(subparsers) -> None:
                     "to the simulated STM32; the recognised commands print as they happen, "
                     "then a summary, the metrics and the picture's path. Writes "
                     f"{OUT / 'report.json'} and {OUT / 'session.png'} unless told otherwise.")
+    from morphoarms_ros.commands._arguments import nonempty
     from morphoarms_ros.commands.replay import add_replay_arguments
 
     add_replay_arguments(parser)
     parser.set_defaults(mode="ros", func=run, bag=None,
                         json=str(OUT / "report.json"), picture=str(OUT / "session.png"))
-    parser.add_argument("--session", dest="bag", metavar="BAG",
+    parser.add_argument("--session", dest="bag", metavar="BAG", type=nonempty(),
                         help="another session bag (default: data/demo_session/bag; with "
                              "--physics data/paper_task_session/bag, the paper's task on the twin)")
-    parser.add_argument("--golden", default=str(DEMO_SESSION / "golden.json"),
-                        help="golden report the demo is checked against (default: "
-                             "data/demo_session/golden.json)")
+    parser.add_argument("--golden", default=None, type=nonempty(),
+                        help="golden report the replay is checked against (default: "
+                             "data/demo_session/golden.json for the demo session; none for "
+                             "another --session). The paper's task (--physics) is checked "
+                             "against its recorded outcome instead")
 
 
 def _explain(event) -> str:
@@ -48,6 +51,20 @@ def run(args) -> int:
     from morphoarms_ros.session.report import ReportError, SessionReport
 
     paper_task = args.bag is None and args.physics
+    golden_path = args.golden
+    if golden_path is None and args.bag is None and not paper_task:
+        golden_path = str(DEMO_SESSION / "golden.json")
+    if paper_task and golden_path is not None:
+        print("error: --golden: the paper's task is checked against its recorded outcome "
+              f"({PAPER_TASK_SESSION / 'outcome.json'}), not a golden report", file=sys.stderr)
+        return 2
+    golden = None
+    if golden_path is not None:  # read first: a golden that cannot be read fails before the run
+        try:
+            golden = SessionReport.read(golden_path)
+        except ReportError as exc:
+            print(f"error: --golden: {exc}", file=sys.stderr)
+            return 2
     if args.bag is None:
         args.bag = str((PAPER_TASK_SESSION if paper_task else DEMO_SESSION) / "bag")
     if not Path(args.bag).exists():
@@ -97,18 +114,16 @@ def run(args) -> int:
             return TIPPED_OVER_EXIT
     if paper_task:
         return _check_paper_task(physics)
-    try:
-        golden = SessionReport.read(args.golden)
-    except ReportError as exc:
-        print(f"note: no golden to check against ({exc})")
+    if golden is None:
+        print("note: no --golden given for this session: nothing checked")
         return 0
     comparison = compare(report, golden)
     if comparison.equal:
-        print(f"commands, primitives and serial stream match the golden report {args.golden}"
+        print(f"commands, primitives and serial stream match the golden report {golden_path}"
               if not comparison.notes else
-              f"commands and primitives match the golden report {args.golden}")
+              f"commands and primitives match the golden report {golden_path}")
         return 0
-    print(f"DIFFERS from the golden report {args.golden}:\n{comparison.diff}")
+    print(f"DIFFERS from the golden report {golden_path}:\n{comparison.diff}")
     return 1
 
 

@@ -22,7 +22,7 @@ DECODE_EXAMPLE = """example:
 
 
 def register(subparsers) -> None:
-    from morphoarms_ros.commands._arguments import ExamplesFormatter, bounded
+    from morphoarms_ros.commands._arguments import ExamplesFormatter, bounded, nonempty
 
     parser = subparsers.add_parser(
         "frames", help="encode joint goals as serial frames, or decode frames",
@@ -42,7 +42,7 @@ def register(subparsers) -> None:
                         help="ticks: sequence number, 0 to 255")
     encode.add_argument("--partial", action="store_true",
                         help="ticks: allow a subset of joints (the goal mask says which)")
-    encode.add_argument("--config", default="bridge.yaml",
+    encode.add_argument("--config", default="bridge.yaml", type=nonempty(),
                         help="bridge parameters file (a name in config/, or a path)")
     encode.set_defaults(func=run_encode)
     decode = sub.add_parser("decode", help="hex bytes -> what each frame means",
@@ -53,7 +53,7 @@ def register(subparsers) -> None:
                         help="wire profile (docs/protocol.md)")
     decode.add_argument("hex", nargs="+", metavar="HEX",
                         help="bytes as hex, two digits each (spaces and colons allowed; several frames fine)")
-    decode.add_argument("--config", default="bridge.yaml",
+    decode.add_argument("--config", default="bridge.yaml", type=nonempty(),
                         help="bridge parameters file, for the morphogear calibration (a name in "
                              "config/, or a path)")
     decode.set_defaults(func=run_decode)

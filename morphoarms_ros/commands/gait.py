@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from morphoarms_ros.commands._arguments import bounded
+from morphoarms_ros.commands._arguments import bounded, nonempty
 from morphoarms_ros.gait.config import GAIT_PARAMETERS
 from morphoarms_ros.vocabulary import COMMANDS
 
@@ -27,7 +27,7 @@ def register(subparsers) -> None:
     parser.add_argument("--rate", type=bounded(*RATE_RANGE, unit="Hz"), default=50.0,
                         help=f"samples per second, {RATE_RANGE[0]:g} to {RATE_RANGE[1]:g} "
                              "(gait_node's control_rate range)")
-    parser.add_argument("--plot", metavar="FILE.png",
+    parser.add_argument("--plot", metavar="FILE.png", type=nonempty(),
                         help="draw joint angles and the body path (.png, .svg or .pdf)")
     parser.add_argument("--force", action="store_true", help="overwrite an existing --plot file")
     parser.add_argument("--set", metavar="NAME=VALUE", action="append", default=[],

@@ -13,7 +13,7 @@ def register(subparsers) -> None:
                     "the number of grasp trials of each session (definitions: "
                     "docs/sessions.md). A bag that recorded /gait_status is measured from "
                     "its recorded stream; a bag of hand poses only is replayed in core mode.")
-    parser.add_argument("bags", metavar="BAG", nargs="+",
+    parser.add_argument("bags", metavar="BAG", nargs="+", type=nonempty(),
                         help="a session bag: a folder with metadata.yaml, or one .mcap or .db3 file")
     parser.add_argument("--replay", action="store_true",
                         help="always replay the hand poses, even if the bag recorded /gait_status")

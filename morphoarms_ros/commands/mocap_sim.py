@@ -8,6 +8,8 @@ import sys
 import time
 from dataclasses import dataclass
 
+from morphoarms_ros.commands._arguments import nonempty
+
 
 def register(subparsers) -> None:
     parser = subparsers.add_parser(
@@ -20,24 +22,24 @@ def register(subparsers) -> None:
     parser.add_argument("--port", type=int,
                         help="vicon/json: destination UDP port (required); natnet: the command "
                              "port to serve (default 1510)")
-    parser.add_argument("--host", default="127.0.0.1", help="destination address (default 127.0.0.1)")
+    parser.add_argument("--host", default="127.0.0.1", type=nonempty("address"), help="destination address (default 127.0.0.1)")
     parser.add_argument("--allow-remote", action="store_true",
                         help="allow a destination that is not a loopback address")
     source = parser.add_mutually_exclusive_group()
-    source.add_argument("--script", default=None,
+    source.add_argument("--script", default=None, type=nonempty("script name"),
                         help="a named script (default walk); --list-scripts shows them")
-    source.add_argument("--trajectory", default=None,
+    source.add_argument("--trajectory", default=None, type=nonempty(),
                         help="a CSV trajectory (t,left_x,...,right_z in the operator frame, m)")
     parser.add_argument("--list-scripts", action="store_true", help="list the named scripts")
-    parser.add_argument("--gait-params", default="gait.yaml",
+    parser.add_argument("--gait-params", default="gait.yaml", type=nonempty(),
                         help="gait parameter file whose timings the scripts follow (default "
                              "the shipped config/gait.yaml)")
     parser.add_argument("--rate", type=float, default=100.0, help="script sample rate, Hz (default 100)")
     parser.add_argument("--speed", type=float, default=1.0,
                         help="playback speed factor (default 1: real time); 0 sends as fast as possible")
-    parser.add_argument("--left-object", default="left_glove",
+    parser.add_argument("--left-object", default="left_glove", type=nonempty("tracker name"),
                         help="tracker name of the left glove, as the relay's left_object (default left_glove)")
-    parser.add_argument("--right-object", default="right_glove",
+    parser.add_argument("--right-object", default="right_glove", type=nonempty("tracker name"),
                         help="tracker name of the right glove, as the relay's right_object (default right_glove)")
     parser.add_argument("--axis-map", default="x,y,z",
                         help="the relay's axis_map, so positions arrive as scripted (default x,y,z)")

@@ -8,12 +8,11 @@ import sys
 from typing import Callable
 
 from morphoarms_ros import topics
+from morphoarms_ros.commands._arguments import nonempty
 
 
 def add_replay_arguments(parser: argparse.ArgumentParser) -> None:
     """The options replay and demo share."""
-    from morphoarms_ros.commands._arguments import nonempty
-
     parser.add_argument("--mode", choices=("core", "ros"), default="core",
                         help="core: the pure cores on simulated time, no DDS; ros: the real "
                              "nodes on sim time with the STM32 simulator, in lockstep (one "
@@ -36,13 +35,13 @@ def add_replay_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--serial", metavar="URL", default=None, type=nonempty("URL"),
                         help="--realtime only: the bridge opens this pyserial URL or device "
                              "instead of the built-in STM32 simulator")
-    parser.add_argument("--params", metavar="FILE", action="append", default=[],
+    parser.add_argument("--params", metavar="FILE", action="append", default=[], type=nonempty(),
                         help="extra ROS params file applied over config/ (repeatable; a "
                              "session_params.yaml in the bag folder is applied first)")
-    parser.add_argument("--left-topic", default=topics.HAND_POSE["left"],
+    parser.add_argument("--left-topic", default=topics.HAND_POSE["left"], type=nonempty("topic"),
                         help=f"the bag's topic of the left hand pose (default: "
                              f"{topics.HAND_POSE['left']})")
-    parser.add_argument("--right-topic", default=topics.HAND_POSE["right"],
+    parser.add_argument("--right-topic", default=topics.HAND_POSE["right"], type=nonempty("topic"),
                         help=f"the bag's topic of the right hand pose (default: "
                              f"{topics.HAND_POSE['right']})")
     parser.add_argument("--json", metavar="REPORT", default=None, type=nonempty(),
@@ -76,11 +75,11 @@ def register(subparsers) -> None:
                     "frame count and SHA-256, the final body pose and the task metrics. "
                     "--expect makes it a regression gate.",
     )
-    parser.add_argument("bag", metavar="BAG",
+    parser.add_argument("bag", metavar="BAG", type=nonempty(),
                         help="the session bag: a folder with metadata.yaml, or one .mcap or "
                              ".db3 file")
     add_replay_arguments(parser)
-    parser.add_argument("--expect", metavar="GOLDEN", default=None,
+    parser.add_argument("--expect", metavar="GOLDEN", default=None, type=nonempty(),
                         help="compare with this golden report; exit 1 with a diff if the "
                              "commands, primitives or (core and lockstep ros mode) the serial "
                              "stream differ")

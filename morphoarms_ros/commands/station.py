@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import argparse
 
+from morphoarms_ros.commands._arguments import nonempty
+
 
 def register(subparsers) -> None:
     parser = subparsers.add_parser(
@@ -12,11 +14,11 @@ def register(subparsers) -> None:
                     "reason, the binding sheet, the link, and buttons. Works offline. Another "
                     "interface than loopback needs --allow-remote, and then the token printed at "
                     "start (or --token-file, mode 0600) for every button.")
-    parser.add_argument("--interface", default=None, help="address to serve on (default 127.0.0.1)")
+    parser.add_argument("--interface", default=None, type=nonempty("address"), help="address to serve on (default 127.0.0.1)")
     parser.add_argument("--port", type=int, default=None, help="TCP port (default 8080; 0 picks one)")
     parser.add_argument("--allow-remote", action="store_true",
                         help="allow a non-loopback --interface (buttons then need the token)")
-    parser.add_argument("--token-file", default=None,
+    parser.add_argument("--token-file", default=None, type=nonempty(),
                         help="file holding the token (mode 0600, at least 128 bits, e.g. "
                              "secrets.token_urlsafe(32))")
     parser.add_argument("--require-token", action="store_true", help="ask for the token on loopback too")

@@ -6,7 +6,7 @@ import argparse
 import sys
 import time
 
-from morphoarms_ros.commands._arguments import bounded
+from morphoarms_ros.commands._arguments import bounded, nonempty
 from morphoarms_ros.description.mjcf import DEFAULT_TIMESTEP
 
 DAY = 86400.0
@@ -20,7 +20,7 @@ def register(subparsers) -> None:
                     "Runs until Ctrl-C.")
     parser.add_argument("--profile", choices=("morphogear", "ticks"), default="morphogear",
                         help="wire profile to serve (docs/protocol.md)")
-    parser.add_argument("--link", default=None,
+    parser.add_argument("--link", default=None, type=nonempty(),
                         help="make a stable symlink to the pty here (kept across --vanish-every); "
                              "the path must not exist")
     parser.add_argument("--force", action="store_true",

@@ -6,6 +6,8 @@ import signal
 import sys
 import threading
 
+from morphoarms_ros.commands._arguments import nonempty
+
 
 def register(subparsers) -> None:
     from morphoarms_ros.bringup.supervisor import Policy
@@ -43,11 +45,11 @@ def register(subparsers) -> None:
                                        "ws://127.0.0.1:PORT (default 8765)")
     parser.add_argument("--relay-port", type=int, default=None, metavar="UDP",
                         help="UDP port the relay listens on for the tracker (default: config/mocap.yaml)")
-    parser.add_argument("--station-interface", default=None, metavar="ADDR",
+    parser.add_argument("--station-interface", default=None, metavar="ADDR", type=nonempty("address"),
                         help="address the station serves on (default: config/station.yaml, 127.0.0.1)")
     parser.add_argument("--station-port", type=int, default=None, metavar="TCP",
                         help="TCP port of the station (default: config/station.yaml, 8080; 0 picks one)")
-    parser.add_argument("--station-token-file", default=None, metavar="FILE",
+    parser.add_argument("--station-token-file", default=None, metavar="FILE", type=nonempty(),
                         help="the station's token file (mode 0600, at least 128 bits)")
     parser.add_argument("--station-allow-remote", action="store_true",
                         help="let the station serve a non-loopback --station-interface (buttons "
