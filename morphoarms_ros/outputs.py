@@ -222,8 +222,8 @@ def _failure(option: str, path, exc: OSError) -> OutputError:
 @contextlib.contextmanager
 def output_file(path: str | os.PathLike, option: str,
                 force: bool = False) -> Iterator[Path]:
-    """Yield a temporary path in the output's own folder (same suffix, so matplotlib picks
-    the format) for the caller to write; when the block ends without an error the file is
+    """Yield a temporary path in the output's own folder (the suffix of the name given, so
+    matplotlib picks the format the user named, also through a symlink) for the caller to write; when the block ends without an error the file is
     renamed over ``path`` (with ``force``, over a symlink's target; without, a symlink is
     refused), else it is removed and ``path`` is left as it was. An OSError (disk full,
     file size limit) becomes one OutputError sentence."""
@@ -239,7 +239,7 @@ def output_file(path: str | os.PathLike, option: str,
     try:
         folder.mkdir(parents=True, exist_ok=True)
         fd, name = tempfile.mkstemp(dir=folder, prefix=f".{target.stem}.",
-                                    suffix=f".part{target.suffix}")
+                                    suffix=f".part{given.suffix}")
         os.close(fd)
     except OSError as exc:
         raise _failure(option, path, exc) from None

@@ -177,6 +177,18 @@ def test_write_output_refuses_a_symlink_and_names_its_target(tmp_path):
     assert str(written) == f"{target} (through the symlink {link})"
 
 
+
+def test_a_picture_through_a_symlink_has_the_format_of_the_name_given(tmp_path, capsys):
+    target = tmp_path / "users-notes.txt"
+    target.write_text("precious\n")
+    link = tmp_path / "step.png"
+    link.symlink_to(target)
+    assert morphoarms(["gait", "step_forward", "--plot", str(link)]) == 2
+    assert target.read_text() == "precious\n" and f"symlink to {target}" in capsys.readouterr().err
+    assert morphoarms(["gait", "step_forward", "--plot", str(link), "--force"]) == 0
+    assert target.read_bytes().startswith(b"\x89PNG") and link.is_symlink()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["step.png", "users-notes.txt"]
+
 # ------------------------------------------------------------------ backups, inputs
 def test_a_backup_never_overwrites_an_earlier_one(tmp_path):
     golden = tmp_path / "golden.json"
