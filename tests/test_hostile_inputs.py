@@ -284,6 +284,30 @@ def test_every_text_option_refuses_an_empty_value():
     assert set(untyped(build_parser(), "")) == CHECKED_BY_THEIR_COMMAND
 
 
+def test_every_number_option_reads_the_suites_number_grammar(capsys):
+    """Python's int and float read 1_0 as ten and float reads nan: no option uses them."""
+    import argparse
+
+    from morphoarms_ros.cli import build_parser
+
+    def typed(parser):
+        for action in parser._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                for sub in action.choices.values():
+                    yield from typed(sub)
+            else:
+                yield action
+
+    assert not [a.option_strings for a in typed(build_parser()) if a.type in (int, float)]
+    for argv in (["mocap-sim", "--port", "1_0"], ["mocap-sim", "--port", "9", "--rate", "1_0"],
+                 ["up", "--relay-port", "0x10"], ["station", "--port", "1_0"],
+                 ["replay", str(DEMO_BAG), "--time-tolerance", "nan"]):
+        with pytest.raises(SystemExit) as caught:
+            morphoarms(argv)
+        assert caught.value.code == 2
+        assert "is not a" in capsys.readouterr().err
+
+
 def test_an_empty_port_is_an_error_not_the_default(capsys):
     assert morphoarms(["up", "--port", ""]) == 2
     assert "the serial port is empty" in _error_line(capsys)

@@ -40,6 +40,18 @@ def bounded(lo: float, hi: float, *, integer: bool = False, lo_open: bool = Fals
     return parse
 
 
+def integer() -> Callable[[str], int]:
+    """An argparse type for an integer in the suite's number grammar (``010`` is ten,
+    ``1_0`` and ``0x10`` are no integer); its range is the command's to check."""
+    return bounded(-math.inf, math.inf, integer=True)
+
+
+def real() -> Callable[[str], float]:
+    """An argparse type for a finite number in the suite's number grammar; its range is
+    the command's to check."""
+    return bounded(-math.inf, math.inf)
+
+
 def nonempty(kind: str = "path") -> Callable[[str], str]:
     """An argparse type for a path or URL that may not be empty or blank (``--json ""`` is
     a mistake, not "no file")."""

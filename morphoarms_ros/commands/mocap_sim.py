@@ -8,7 +8,7 @@ import sys
 import time
 from dataclasses import dataclass
 
-from morphoarms_ros.commands._arguments import nonempty
+from morphoarms_ros.commands._arguments import integer, nonempty, real
 
 
 def register(subparsers) -> None:
@@ -19,7 +19,7 @@ def register(subparsers) -> None:
                     "--port, or (--format natnet) a NatNet server on command port --port that "
                     "the relay's optitrack source connects to. Only to loopback unless "
                     "--allow-remote. Exits 1 when nothing receives the data.")
-    parser.add_argument("--port", type=int,
+    parser.add_argument("--port", type=integer(),
                         help="vicon/json: destination UDP port (required); natnet: the command "
                              "port to serve (default 1510)")
     parser.add_argument("--host", default="127.0.0.1", type=nonempty("address"), help="destination address (default 127.0.0.1)")
@@ -34,8 +34,8 @@ def register(subparsers) -> None:
     parser.add_argument("--gait-params", default="gait.yaml", type=nonempty(),
                         help="gait parameter file whose timings the scripts follow (default "
                              "the shipped config/gait.yaml)")
-    parser.add_argument("--rate", type=float, default=100.0, help="script sample rate, Hz (default 100)")
-    parser.add_argument("--speed", type=float, default=1.0,
+    parser.add_argument("--rate", type=real(), default=100.0, help="script sample rate, Hz (default 100)")
+    parser.add_argument("--speed", type=real(), default=1.0,
                         help="playback speed factor (default 1: real time); 0 sends as fast as possible")
     parser.add_argument("--left-object", default="left_glove", type=nonempty("tracker name"),
                         help="tracker name of the left glove, as the relay's left_object (default left_glove)")
@@ -46,15 +46,15 @@ def register(subparsers) -> None:
     parser.add_argument("--format", choices=("vicon", "json", "natnet"), default="vicon",
                         help="vicon: UDP Object Stream (the relay's vicon_udp source, default); json: "
                              "JSON lines (json); natnet: a NatNet server (optitrack)")
-    parser.add_argument("--buffer-size", type=int, default=0,
+    parser.add_argument("--buffer-size", type=integer(), default=0,
                         help="vicon: zero-pad each datagram to this many bytes as Tracker does "
                              "(256, 512, 1024; default 0: no padding)")
-    parser.add_argument("--data-port", type=int, default=1511,
+    parser.add_argument("--data-port", type=integer(), default=1511,
                         help="natnet: the data port announced to clients (default 1511)")
     parser.add_argument("--natnet-version", choices=("3.1", "4.1"), default="3.1",
                         help="natnet: the protocol version served, 3.1 (Motive 2, default) or "
                              "4.1 (Motive 3)")
-    parser.add_argument("--wait", type=float, default=30.0,
+    parser.add_argument("--wait", type=real(), default=30.0,
                         help="natnet: how long to wait for a client to connect, s (default 30)")
     parser.set_defaults(func=run)
 

@@ -8,7 +8,7 @@ import sys
 from typing import Callable
 
 from morphoarms_ros import topics
-from morphoarms_ros.commands._arguments import nonempty
+from morphoarms_ros.commands._arguments import nonempty, real
 
 
 def add_replay_arguments(parser: argparse.ArgumentParser) -> None:
@@ -25,7 +25,7 @@ def add_replay_arguments(parser: argparse.ArgumentParser) -> None:
                              "wall time (--rate), the bridge on a pty: for latency and "
                              "jitter under real timing; its report is not reproducible")
     pace = parser.add_mutually_exclusive_group()
-    pace.add_argument("--rate", type=float, default=None,
+    pace.add_argument("--rate", type=real(), default=None,
                       help="--realtime only: sim seconds per wall second, 0.1 to 20 "
                            "(default 1)")
     pace.add_argument("--fast", action="store_true",
@@ -86,7 +86,7 @@ def register(subparsers) -> None:
     parser.add_argument("--update-golden", action="store_true",
                         help="with --expect: rewrite the golden from this replay (an existing "
                              "golden needs --force; the old one is kept as GOLDEN.bak)")
-    parser.add_argument("--time-tolerance", type=float, default=None,
+    parser.add_argument("--time-tolerance", type=real(), default=None,
                         help="seconds two event times may differ in --expect (default: "
                              "1e-6 between core and lockstep ros reports, 0.25 with a "
                              "--realtime one)")

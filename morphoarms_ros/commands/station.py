@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import argparse
 
-from morphoarms_ros.commands._arguments import nonempty
+from morphoarms_ros.commands._arguments import integer, nonempty
 
 
 def register(subparsers) -> None:
@@ -15,7 +15,7 @@ def register(subparsers) -> None:
                     "interface than loopback needs --allow-remote, and then the token printed at "
                     "start (or --token-file, mode 0600) for every button.")
     parser.add_argument("--interface", default=None, type=nonempty("address"), help="address to serve on (default 127.0.0.1)")
-    parser.add_argument("--port", type=int, default=None, help="TCP port (default 8080; 0 picks one)")
+    parser.add_argument("--port", type=integer(), default=None, help="TCP port (default 8080; 0 picks one)")
     parser.add_argument("--allow-remote", action="store_true",
                         help="allow a non-loopback --interface (buttons then need the token)")
     parser.add_argument("--token-file", default=None, type=nonempty(),

@@ -6,7 +6,7 @@ import argparse
 import sys
 import time
 
-from morphoarms_ros.commands._arguments import bounded, nonempty
+from morphoarms_ros.commands._arguments import bounded, nonempty, real
 from morphoarms_ros.description.mjcf import DEFAULT_TIMESTEP
 
 DAY = 86400.0
@@ -46,7 +46,7 @@ def register(subparsers) -> None:
                              "default, the paper's task scene); present positions come from it")
     parser.add_argument("--scene", default="paper_task",
                         help="with --physics: the task scene, or 'none' for a bare floor")
-    parser.add_argument("--timestep", type=float, default=DEFAULT_TIMESTEP,
+    parser.add_argument("--timestep", type=real(), default=DEFAULT_TIMESTEP,
                         help="with --physics: the physics time step in seconds")
     parser.set_defaults(func=run)
 

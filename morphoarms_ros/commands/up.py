@@ -6,7 +6,7 @@ import signal
 import sys
 import threading
 
-from morphoarms_ros.commands._arguments import nonempty
+from morphoarms_ros.commands._arguments import integer, nonempty
 
 
 def register(subparsers) -> None:
@@ -41,13 +41,13 @@ def register(subparsers) -> None:
                              "or auto, the first if installed; tf_publisher_node runs either way "
                              "for odom -> base_link and the scene markers")
     parser.add_argument("--foxglove", nargs="?", const=8765, default=None, metavar="PORT",
-                        type=int, help="also serve the graph to Foxglove (morphoarms foxglove) on "
+                        type=integer(), help="also serve the graph to Foxglove (morphoarms foxglove) on "
                                        "ws://127.0.0.1:PORT (default 8765)")
-    parser.add_argument("--relay-port", type=int, default=None, metavar="UDP",
+    parser.add_argument("--relay-port", type=integer(), default=None, metavar="UDP",
                         help="UDP port the relay listens on for the tracker (default: config/mocap.yaml)")
     parser.add_argument("--station-interface", default=None, metavar="ADDR", type=nonempty("address"),
                         help="address the station serves on (default: config/station.yaml, 127.0.0.1)")
-    parser.add_argument("--station-port", type=int, default=None, metavar="TCP",
+    parser.add_argument("--station-port", type=integer(), default=None, metavar="TCP",
                         help="TCP port of the station (default: config/station.yaml, 8080; 0 picks one)")
     parser.add_argument("--station-token-file", default=None, metavar="FILE", type=nonempty(),
                         help="the station's token file (mode 0600, at least 128 bits)")
