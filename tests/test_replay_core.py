@@ -176,12 +176,9 @@ def test_nonexistent_bag_and_bad_options(tmp_path, capsys):
     (["--mode", "ros", "--realtime", "--serial", "/dev/nonexistent"], "does not exist"),
     (["--mode", "ros", "--rate", "5"], "--realtime only"),
     (["--mode", "ros", "--realtime", "--rate", "0"], "between 0.1 and 20"),
-    (["--mode", "ros", "--realtime", "--rate", "inf"], "between 0.1 and 20"),
-    (["--mode", "ros", "--realtime", "--rate", "nan"], "between 0.1 and 20"),
     (["--mode", "ros", "--realtime", "--rate", "1000"], "between 0.1 and 20"),
     (["--realtime"], "applies to --mode ros"),
     (["--time-tolerance", "-1"], "--time-tolerance must be"),
-    (["--time-tolerance", "nan"], "--time-tolerance must be"),
     (["--json", "{tmp}"], "is a folder"),
     (["--json", "{tmp}/missing/r.json"], "does not exist"),
     (["--json", "{tmp}/existing.json"], "exists already"),
@@ -198,6 +195,18 @@ def test_replay_refuses_a_wrong_option_in_one_sentence_before_replaying(
     assert words in captured.err and captured.err.count("\n") == 1, captured.err
     assert "commands:" not in captured.out  # refused before the replay ran
     assert (tmp_path / "existing.json").read_text() == "keep me"
+
+
+@pytest.mark.parametrize("options", [["--mode", "ros", "--realtime", "--rate", "inf"],
+                                     ["--mode", "ros", "--realtime", "--rate", "nan"],
+                                     ["--time-tolerance", "nan"], ["--time-tolerance", "1_0"]])
+def test_replay_refuses_a_number_it_cannot_read_before_replaying(short_bag, capsys, options):
+    with pytest.raises(SystemExit) as caught:
+        morphoarms(["replay", str(short_bag), "--quiet", *options])
+    assert caught.value.code == 2
+    captured = capsys.readouterr()
+    assert f"argument {options[-2]}: " in captured.err and "is not a" in captured.err
+    assert "commands:" not in captured.out
 
 
 def test_a_wrong_session_parameter_is_one_sentence(short_bag, tmp_path, capsys):
