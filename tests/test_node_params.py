@@ -87,10 +87,15 @@ def test_a_change_at_run_time_meets_the_same_check(ros_context):
 
     node = gait_node.GaitNode(context=ros_context)
     try:
-        result = node.set_parameters([P("joint_limits.forearm", value=[-1.0, 1e9])])[0]
+        result = node.set_parameters([P("gait.type", value="nosuch")])[0]
         assert not result.successful
-        assert "joint_limits.forearm" in result.reason and "[-3.14159, 3.14159]" in result.reason
+        assert result.reason == "gait.type must be one of paper, balanced, trajectory, got 'nosuch'"
         assert node.set_parameters([P("time_scale", value=2.0)])[0].successful
+        # what needs a restart is declared read-only: rclpy says so, for the same value too
+        for name in ("joint_limits.forearm", "control_rate"):
+            assert node.describe_parameter(name).read_only
+            result = node.set_parameters([P(name, value=node.get_parameter(name).value)])[0]
+            assert not result.successful and "read-only" in result.reason
     finally:
         node.destroy_node()
 

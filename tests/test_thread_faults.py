@@ -537,3 +537,70 @@ def _station_still_works_over_http(port: int) -> None:
         answer = _exchange(port, f"GET {path} HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\n"
                                  f"Connection: close\r\n\r\n".encode())
         assert _statuses(answer) == [200], answer[:200]
+
+
+def _fuzz_parameters(node, rng: random.Random, rounds: int) -> dict[str, object]:
+    """``rounds`` random sets of the node's parameters (wrong types and ranges among them,
+    and read-only ones: rclpy or the node refuses those); returns the writable ones' values
+    before, to restore."""
+    names = [name for name in sorted(node._parameters) if name != "use_sim_time"
+             and not name.startswith("qos_overrides.")]
+    assert names, f"{node.get_name()} has no parameter to fuzz"
+    before = {name: node.get_parameter(name).value for name in names}
+    values = [0, -1, 1, 2, 10 ** 9, -(10 ** 9), 0.0, 0.5, -1.5, 1e300, float("nan"),
+              float("inf"), "", "x", "paper", "balanced", "/dev/zero", True, False, [1, 2],
+              ["a"], [0.5]]
+    for _ in range(rounds):
+        name = rng.choice(names)
+        value = rng.choice(values + [before[name]])
+        try:
+            node.set_parameters([Parameter(name, value=value)])
+        except Exception as exc:  # rclpy refuses a type change before the node sees it
+            assert "Parameter" in type(exc).__name__, exc
+    return {name: value for name, value in before.items()
+            if not node.describe_parameter(name).read_only}
+
+
+@pytest.mark.ros
+def test_fuzzed_parameter_sets_leave_gesture_gait_and_bridge_doing_their_job(ros_context):
+    from morphoarms_msgs.msg import GestureCommand, HandState
+    from sensor_msgs.msg import JointState
+
+    from morphoarms_ros.nodes.gait_node import GaitNode
+    from morphoarms_ros.nodes.gesture_node import GestureNode
+    from morphoarms_ros.nodes.serial_bridge_node import SerialBridgeNode
+
+    gait = GaitNode(context=ros_context, parameter_overrides=[
+        Parameter("time_scale", value=0.1), Parameter("mx_speed", value=0)])
+    gestures = GestureNode(context=ros_context)
+    bridge = SerialBridgeNode(context=ros_context, parameter_overrides=[
+        Parameter("port", value="loop://"), Parameter("morphogear.startup_delay", value=0.05)])
+    listener = rclpy.create_node("robot_param_fuzz_listener", context=ros_context)
+    goals: list[JointState] = []
+    states: list[HandState] = []
+    listener.create_subscription(JointState, topics.JOINT_COMMANDS, goals.append, 10)
+    listener.create_subscription(HandState, topics.HAND_STATE["left"], states.append, 10)
+    command = listener.create_publisher(GestureCommand, topics.GESTURE_COMMANDS, 10)
+    pose = listener.create_publisher(PoseStamped, topics.HAND_POSE["left"], qos_profile_sensor_data)
+    rng = random.Random(21)
+    try:
+        with spinning(ros_context, gait, gestures, bridge, listener):
+            for node in (gestures, gait, bridge):
+                before = _fuzz_parameters(node, rng, 150)
+                for name, value in before.items():   # each back as it was: all accepted
+                    result = node.set_parameters([Parameter(name, value=value)])[0]
+                    assert result.successful, (node.get_name(), name, result.reason)
+            # the gesture node still turns a pose into a hand state
+            assert wait_for(lambda: gestures.count_publishers(topics.HAND_POSE["left"]) > 0)
+            assert wait_for(lambda: (pose.publish(PoseStamped()) or bool(states)), timeout=10)
+            # the gait still walks on a command, and the bridge still sends its goals
+            sent = bridge.core.stats.frames_sent
+            assert wait_for(lambda: gait.count_publishers(topics.GESTURE_COMMANDS) > 0)
+            command.publish(GestureCommand(command="step_forward"))
+            assert wait_for(lambda: len(goals) >= 5, timeout=30)
+            assert wait_for(lambda: bridge.core.stats.frames_sent > sent + 2, timeout=30)
+            assert all(math.isfinite(v) for v in goals[-1].position)
+    finally:
+        for node in (bridge,):
+            node.close()
+        listener.destroy_node()

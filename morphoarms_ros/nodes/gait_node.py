@@ -9,6 +9,8 @@ status_rate, the simulated /body_pose and /body_odom with the joint commands, an
 """
 from __future__ import annotations
 
+import dataclasses
+
 import math
 import sys
 
@@ -36,11 +38,13 @@ from morphoarms_ros.nodes.diagnostics import diagnostic_array
 from morphoarms_ros.ros_params import declare_parameters, on_parameters_changed
 from morphoarms_ros.vocabulary import ROTATE_COMMANDS, Mode
 
-PARAMETERS = GAIT_PARAMETERS + JOINT_LIMIT_PARAMS + SERVO_SPEED_PARAMS
-#: Parameters that need new timers or a new simulator: changed only by a restart.
+#: Parameters that need new timers or a new simulator: changed only by a restart, so they
+#: are declared read-only (``ros2 param describe`` says so; a set is refused by rclpy).
 _RESTART_ONLY = {"control_rate", "status_rate", "geometry.body_radius", "geometry.shoulder_link",
                  "geometry.upper_arm", "geometry.forearm", "body_sim.contact_tolerance",
                  "frame.odom", "frame.base"} | {f"joint_limits.{k}" for k in JOINT_KINDS}
+PARAMETERS = tuple(dataclasses.replace(spec, read_only=True) if spec.name in _RESTART_ONLY else spec
+                   for spec in GAIT_PARAMETERS + JOINT_LIMIT_PARAMS + SERVO_SPEED_PARAMS)
 
 
 def _quaternion_z(yaw: float) -> tuple[float, float]:
@@ -177,9 +181,6 @@ class GaitNode(Node):
         return response
 
     def _apply(self, changes: dict) -> str | None:
-        restart = sorted(set(changes) & _RESTART_ONLY)
-        if restart:
-            return f"{', '.join(restart)} take effect only at start-up"
         params = dict(self._params)
         params.update(changes)
         try:
