@@ -604,3 +604,47 @@ def test_fuzzed_parameter_sets_leave_gesture_gait_and_bridge_doing_their_job(ros
         for node in (bridge,):
             node.close()
         listener.destroy_node()
+
+
+# ------------------------------------------------------------------ pose messages
+@pytest.mark.ros
+def test_gesture_node_serves_on_after_pose_bytes_of_no_pose_and_stamps_before_1970(ros_context):
+    """Another publisher's serialized bytes reach gesture_node as they are (it reads poses
+    from their CDR bytes): bytes of no PoseStamped, cut or noisy ones, and a stamp before
+    1970 (which rclpy's Time refuses) are counted rejections or plain poses, never a dead
+    executor; afterwards a pose still makes a hand state."""
+    from rclpy.serialization import serialize_message
+
+    from morphoarms_ros.nodes.gesture_node import GestureNode
+
+    gestures = GestureNode(context=ros_context)
+    listener = rclpy.create_node("pose_bytes_fuzzer", context=ros_context)
+    out = listener.create_publisher(PoseStamped, topics.HAND_POSE["left"], qos_profile_sensor_data)
+    good = PoseStamped()
+    good.header.frame_id = "mocap"
+    good.pose.position.x = 0.3
+    raw = serialize_message(good)
+    early = PoseStamped()
+    early.header.stamp.sec = -5
+    rng = random.Random(21)
+    crafted = [b"", b"\x00\x01\x00\x00", b"\x00\x01\x00\x00" + b"\xff" * 20, raw[:-1], raw[:10],
+               b"\x00\x00\x00\x00" + raw[4:], raw[:4] + b"\xff\xff\xff\x7f" + raw[8:],
+               serialize_message(early)]
+    crafted += [bytes(b ^ rng.randrange(256) if rng.random() < 0.1 else b for b in raw)
+                for _ in range(100)]
+    crafted += [rng.randbytes(rng.randrange(1, 120)) for _ in range(100)]
+    try:
+        with spinning(ros_context, gestures, listener) as executor:
+            assert wait_for(lambda: out.get_subscription_count() > 0)
+            for data in crafted:
+                out.publish(data)
+            # still recognising: a well-formed pose, newer than all, is a valid sample
+            assert wait_for(lambda: gestures.rejected_poses > 0, timeout=30)
+            counters = gestures._recognizer.counters
+            valid = counters("left").valid_samples
+            good.header.stamp.sec = 10 ** 6
+            assert wait_for(lambda: out.publish(good) or counters("left").valid_samples > valid,
+                            timeout=30)
+            assert executor.context.ok()
+    finally:
+        listener.destroy_node()

@@ -16,7 +16,6 @@ from morphoarms_msgs.srv import CalibrateNeutral
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, qos_profile_sensor_data
 from rclpy.serialization import deserialize_message
-from rclpy.time import Time
 
 from morphoarms_ros import topics
 from morphoarms_ros.gestures import (GESTURE_PARAMETERS, HANDS, STATE_PERIOD, GestureConfig,
@@ -72,14 +71,18 @@ class GestureNode(Node):
         replay); any other layout is deserialised."""
         fields = decode_pose_stamped(raw)
         if fields is None:
-            msg = deserialize_message(raw, PoseStamped)
+            try:
+                msg = deserialize_message(raw, PoseStamped)
+            except Exception as exc:  # noqa: BLE001 - rclpy's RMWError: bytes of no PoseStamped
+                self._reject(hand, f"{len(raw)} bytes that are no PoseStamped ({type(exc).__name__})")
+                return
             p = msg.pose.position
             fields = (msg.header.stamp.sec, msg.header.stamp.nanosec, msg.header.frame_id,
                       (p.x, p.y, p.z))
         sec, nanosec, frame_id, position = fields
-        # rclpy's Time as before for a stamp before 1970 (it refuses one)
-        stamp_ns = (sec * 1_000_000_000 + nanosec if sec >= 0
-                    else Time(seconds=sec, nanoseconds=nanosec).nanoseconds)
+        # as a replay reads it: a stamp before 1970 is a time like any other (rclpy's Time
+        # would raise), and one older than the previous pose is rejected by the recognizer
+        stamp_ns = sec * 1_000_000_000 + nanosec
         before = self._recognizer.counters(hand).valid_samples
         for gesture in self.stage.on_pose(hand, self._arrival(), stamp_ns * 1e-9, position):
             out = GestureCommand(hand=int(Hand.parse(gesture.hand)), command=gesture.command,
@@ -93,10 +96,12 @@ class GestureNode(Node):
             self.get_logger().info(f"{hand} hand: {gesture.command}"
                                    f"{' (repeat)' if gesture.repeat else ''} in {gesture.mode.label}")
         if self._recognizer.counters(hand).valid_samples == before:
-            self.rejected_poses += 1
-            self.get_logger().warning(
-                f"{hand} pose rejected (not finite or older than the previous one); "
-                f"{self.rejected_poses} so far", throttle_duration_sec=5.0)
+            self._reject(hand, "not finite or older than the previous one")
+
+    def _reject(self, hand: str, why: str) -> None:
+        self.rejected_poses += 1
+        self.get_logger().warning(f"{hand} pose rejected ({why}); {self.rejected_poses} so far",
+                                  throttle_duration_sec=5.0)
 
     def _on_gait_status(self, msg: GaitStatus) -> None:
         try:
