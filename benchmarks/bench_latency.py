@@ -23,12 +23,15 @@ CLOCK_MONOTONIC, the same in every process). Per accepted gesture:
     bridge  those joints heard -> the first goal frame read by the simulator (pty included)
     gait + bridge   command heard -> that goal frame
 
-and the end-to-end sum, p50 / p99 / max over the gestures. The listener hears a message
+and the end-to-end sum, p50 / p99 / max over the gestures, and each process's share of a
+core while the gestures ran (the contention the tails come from). ``--executor
+single,events`` measures each setup with the nodes on rclpy's SingleThreadedExecutor (the
+default) and on its experimental EventsExecutor (``up --executor events``), side by side. The listener hears a message
 after the node it goes to may already have acted on it, so "bridge" can be negative when
 this process is the slower subscriber; "gait + bridge" does not depend on it.
 
     scripts/ros-env.sh .venv/bin/python benchmarks/bench_latency.py [--count 40 | --quick]
-        [--setup robot|bare|both] [--hogs 0,2]
+        [--setup robot|bare|both] [--hogs 0,2] [--executor single[,events]]
 """
 from __future__ import annotations
 
@@ -181,13 +184,15 @@ def hop_times(heard: dict[str, list], sends: list[tuple[float, float]],
 class RobotSide:
     """``morphoarms up --sim --physics --station`` with the page open in chromium."""
 
-    def __init__(self, tmp: Path, frame_log: Path, relay_port: int):
+    def __init__(self, tmp: Path, frame_log: Path, relay_port: int, executor: str):
         from up_helpers import Output
 
         station_port = _free_port(socket.SOCK_STREAM)
         env = dict(os.environ, PYTHONUNBUFFERED="1", MORPHOARMS_SIM_FRAME_LOG=str(frame_log))
         command = [str(Path(sys.executable).parent / "morphoarms"), "up", "--sim", "--physics",
                    "--station", "--relay-port", str(relay_port), "--station-port", str(station_port)]
+        if executor != "single":  # the default as a user types it
+            command += ["--executor", executor]
         self.proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                      text=True, env=env, cwd=tmp)
         self.output = Output(self.proc)
@@ -223,7 +228,7 @@ class RobotSide:
 class BareNodes:
     """The four control nodes as processes, the STM32 simulator on a pty in this process."""
 
-    def __init__(self, tmp: Path, frame_log: Path, relay_port: int):
+    def __init__(self, tmp: Path, frame_log: Path, relay_port: int, executor: str):
         from firmware_bridge.stm32_sim import PtySimulator, Stm32Sim
         from morphoarms_ros.config import config_path
 
@@ -244,7 +249,8 @@ class BareNodes:
             if node == "mocap_relay_node":
                 command += ["-p", f"port:={relay_port}"]
             self.procs[node] = subprocess.Popen(command, stdout=subprocess.PIPE,
-                                                stderr=subprocess.STDOUT, text=True)
+                                                stderr=subprocess.STDOUT, text=True,
+                                                env=dict(os.environ, MORPHOARMS_EXECUTOR=executor))
 
     def open_page(self) -> None:
         pass
@@ -266,7 +272,49 @@ class BareNodes:
         self.pty.stop()
 
 
-def measure(setup: str, hogs: int, count: int) -> dict[str, list[float]] | None:
+def _process_cpu() -> dict[int, tuple[str, int, float]]:
+    """{pid: (name, parent pid, CPU seconds)} of every process on the machine."""
+    tick = os.sysconf("SC_CLK_TCK")
+    found = {}
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            head, rest = (entry / "stat").read_text().rsplit(")", 1)
+            cmdline = (entry / "cmdline").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        fields = rest.split()
+        name = head.split("(", 1)[1]
+        for part in cmdline[:3]:  # a node's console script names it better than "python"
+            base = os.path.basename(part.decode(errors="replace"))
+            if base.endswith("_node") or base in ("operator_station", "stm32_sim"):
+                name = base
+        found[int(entry.name)] = (name, int(fields[1]), (int(fields[11]) + int(fields[12])) / tick)
+    return found
+
+
+def cpu_shares(before: dict, after: dict, root: int, seconds: float) -> list[tuple[str, float]]:
+    """Each descendant of ``root`` (and chromium's, this process's children): its share of
+    one core between the two snapshots, by name, largest first."""
+    family, changed = {root, os.getpid()}, True
+    while changed:
+        changed = False
+        for pid, (_, parent, _) in after.items():
+            if parent in family and pid not in family:
+                family.add(pid)
+                changed = True
+    shares: dict[str, float] = {}
+    for pid in family - {os.getpid()}:
+        if pid in after:
+            name, _, used = after[pid]
+            used -= before.get(pid, (name, 0, 0.0))[2]
+            key = "chromium" if "chrom" in name else name
+            shares[key] = shares.get(key, 0.0) + used / seconds
+    return sorted(((n, v) for n, v in shares.items() if v >= 0.005), key=lambda kv: -kv[1])
+
+
+def measure(setup: str, hogs: int, count: int, executor: str = "single") -> dict[str, list[float]] | None:
     from morphoarms_ros.hand_scripts import gesture_trajectory
     from morphoarms_ros.mocap import OperatorFrame, build_vicon_datagram
     from morphoarms_ros.vocabulary import Mode
@@ -279,7 +327,7 @@ def measure(setup: str, hogs: int, count: int) -> dict[str, list[float]] | None:
     tmp = Path(tempfile.mkdtemp(prefix="bench_latency_"))
     frame_log = tmp / "frames.log"
     relay_port = _free_port(socket.SOCK_DGRAM)
-    side = (RobotSide if setup == "robot" else BareNodes)(tmp, frame_log, relay_port)
+    side = (RobotSide if setup == "robot" else BareNodes)(tmp, frame_log, relay_port, executor)
     listener = Listener()
     hog_procs = []
     sends: list[tuple[float, float]] = []  # (monotonic, wall) of each datagram
@@ -304,6 +352,7 @@ def measure(setup: str, hogs: int, count: int) -> dict[str, list[float]] | None:
             time.sleep(2.0)
             listener.clear()
             operator = OperatorFrame(("x", "y", "z"))
+            cpu_before = _process_cpu()
             start = time.monotonic()
             for number, frame in enumerate(frames, 1):
                 delay = start + frame.t - time.monotonic()
@@ -319,6 +368,9 @@ def measure(setup: str, hogs: int, count: int) -> dict[str, list[float]] | None:
                     print(f"  {setup}, {hogs} hogs: {frame.t:.0f} of {frames[-1].t:.0f} s",
                           flush=True)
         time.sleep(1.0)
+        shares = cpu_shares(cpu_before, _process_cpu(),
+                            side.proc.pid if setup == "robot" else os.getpid(),
+                            time.monotonic() - start)
         problem = side.failed()
         if problem:
             raise RuntimeError(problem)
@@ -333,9 +385,11 @@ def measure(setup: str, hogs: int, count: int) -> dict[str, list[float]] | None:
     hops = hop_times(heard, sends, goal_frame_times(frame_log, sends[0][0]))
     recognised = len(heard["gesture"])
     measured = len(hops["end to end"])
-    print(f"{setup}, {hogs} CPU hogs: {count} gestures sent, {recognised} recognised, "
-          f"{measured} measured end to end (datagram -> first goal frame at the simulator); "
-          f"load average {os.getloadavg()[0]:.1f}")
+    print(f"{setup}, {executor} executor, {hogs} CPU hogs: {count} gestures sent, {recognised} "
+          f"recognised, {measured} measured end to end (datagram -> first goal frame at the "
+          f"simulator); load average {os.getloadavg()[0]:.1f}")
+    print("  % of one core: " + ", ".join(f"{n} {100 * v:.0f}" for n, v in shares if n != "yes")
+          + f"; the robot side in all {100 * sum(v for n, v in shares if n != 'yes'):.0f}")
     return hops if measured else None
 
 
@@ -359,6 +413,9 @@ def main(argv=None) -> int:
                         help="the whole robot side (default), the four nodes alone, or both")
     parser.add_argument("--hogs", default="0,2",
                         help="comma-separated numbers of CPU hogs, one run each (default 0,2)")
+    parser.add_argument("--executor", default="single",
+                        help="comma-separated executors of the nodes, single and/or events, "
+                             "one run each (default single)")
     args = parser.parse_args(argv)
     if args.quick:
         args.count = 8
@@ -370,18 +427,22 @@ def main(argv=None) -> int:
         parser.error(f"--hogs must be comma-separated whole numbers, got {args.hogs!r}")
     if not hog_counts or any(not 0 <= n <= 16 for n in hog_counts):
         parser.error("--hogs: each number must be between 0 and 16")
+    executors = [v.strip() for v in args.executor.split(",") if v.strip()]
+    if not executors or any(e not in ("single", "events") for e in executors):
+        parser.error(f"--executor: single and/or events, got {args.executor!r}")
     setups = ("robot", "bare") if args.setup == "both" else (args.setup,)
     rows = []
     for setup in setups:
         for hogs in hog_counts:
-            try:
-                hops = measure(setup, hogs, args.count)
-            except RuntimeError as exc:
-                print(f"{setup}, {hogs} hogs: {exc}", file=sys.stderr)
-                return 1
-            if hops is None:
-                return 1
-            rows.append((f"{setup}, {hogs} hogs", hops))
+            for executor in executors:
+                try:
+                    hops = measure(setup, hogs, args.count, executor)
+                except RuntimeError as exc:
+                    print(f"{setup}, {executor}, {hogs} hogs: {exc}", file=sys.stderr)
+                    return 1
+                if hops is None:
+                    return 1
+                rows.append((f"{setup}, {executor}, {hogs} hogs", hops))
     print_table(rows)
     return 0
 

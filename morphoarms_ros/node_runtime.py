@@ -11,6 +11,7 @@ signal while stopping ends the process the default way.
 """
 from __future__ import annotations
 
+import os
 import signal
 import sys
 from typing import Callable, Sequence
@@ -72,6 +73,26 @@ def init_rclpy(args: Sequence[str] | None, context=None) -> str | None:
     return None
 
 
+#: Which executor the nodes spin on: rclpy's SingleThreadedExecutor ("single", the
+#: default) or its EventsExecutor ("events": about half the robot side's CPU in
+#: docs/benchmarks.md, but experimental in Jazzy, so chosen, not the default). `up
+#: --executor` sets it for the nodes it starts.
+EXECUTOR_ENV = "MORPHOARMS_EXECUTOR"
+EXECUTORS = ("single", "events")
+
+
+def executor_kind() -> str:
+    return os.environ.get(EXECUTOR_ENV) or "single"
+
+
+def executor_refusal() -> str | None:
+    """One sentence if $MORPHOARMS_EXECUTOR names no executor, else None."""
+    kind = executor_kind()
+    if kind in EXECUTORS:
+        return None
+    return f"${EXECUTOR_ENV} is {kind!r}; choose {' or '.join(EXECUTORS)} (or leave it unset)"
+
+
 def run_node(make_node: Callable[[], "object"], args: Sequence[str] | None = None,
              threads: int = 1, exit_process: bool = True) -> int:
     """Init rclpy, build the node, spin until SIGINT or SIGTERM, then shut down cleanly.
@@ -90,13 +111,17 @@ def run_node(make_node: Callable[[], "object"], args: Sequence[str] | None = Non
         from rclpy.executors import (ExternalShutdownException, MultiThreadedExecutor,
                                      SingleThreadedExecutor)
 
-        refused = init_rclpy(sys.argv if args is None else args)
+        refused = executor_refusal() or init_rclpy(sys.argv if args is None else args)
         if refused:
             print(f"error: {refused}", file=sys.stderr)
             return 1
         node = None
-        executor = (MultiThreadedExecutor(num_threads=threads) if threads > 1
-                    else SingleThreadedExecutor())
+        if executor_kind() == "events":
+            from rclpy.experimental import EventsExecutor
+            executor = EventsExecutor()
+        else:
+            executor = (MultiThreadedExecutor(num_threads=threads) if threads > 1
+                        else SingleThreadedExecutor())
         code = 0
         try:
             if stop.requested is None:

@@ -52,13 +52,14 @@ NODES = {
 class Started:
     """One node process whose output is collected by a thread until it exits."""
 
-    def __init__(self, node: str):
+    def __init__(self, node: str, executor: str = "single"):
         extra, self.ready_text = NODES[node]
         self.node = node
         self.proc = subprocess.Popen(
             [console_script(node), "--ros-args", *extra],
             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-            env=dict(os.environ, PYTHONUNBUFFERED="1", RCUTILS_LOGGING_BUFFERED_STREAM="0"))
+            env=dict(os.environ, PYTHONUNBUFFERED="1", RCUTILS_LOGGING_BUFFERED_STREAM="0",
+                     MORPHOARMS_EXECUTOR=executor))
         self.lines: list[str] = []
         self.ready = threading.Event()
         self.reader = threading.Thread(target=self._read, daemon=True)
@@ -142,12 +143,21 @@ def test_every_node_stops_cleanly_on_the_first_signal():
     print(f"slowest stop {max(stops):.2f} s, median {sorted(stops)[RUNS // 2]:.2f} s")
 
 
-def stop_every_node(runs: int) -> tuple[list[float], list[str]]:
+def test_every_node_stops_cleanly_on_the_events_executor_too():
+    """`up --executor events` (rclpy's experimental EventsExecutor): the same stops, fewer."""
+    runs = 20
+    with traffic():
+        stops, failures = stop_every_node(runs, executor="events")
+    assert not failures, f"{len(failures)} of {runs} stops failed:\n" + "\n".join(failures[:5])
+    assert len(stops) == runs
+
+
+def stop_every_node(runs: int, executor: str = "single") -> tuple[list[float], list[str]]:
     failures = []
     stops = []
     run = 0
     while run < runs:
-        batch = [Started(node) for node in NODES]
+        batch = [Started(node, executor) for node in NODES]
         try:
             for index, started in enumerate(batch):
                 assert started.ready.wait(60), f"{started.node} did not start: {started.output()}"

@@ -20,7 +20,7 @@ from morphoarms_ros.commands.up import physics_available
 from morphoarms_ros.config import config_dir
 
 from helpers import REPO, VENV_BIN, wait_for
-from up_helpers import Output, config_copy, free_ports_config, start_up, up_children
+from up_helpers import Output, config_copy, free_ports_config, start_up, stop, up_children
 
 SCRIPTS = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]["scripts"]
 #: Console scripts of nodes that ``up`` does not start, each with the reason.
@@ -550,3 +550,43 @@ def test_two_up_runs_side_by_side_on_their_own_ports_and_domains(tmp_path):
             if proc.poll() is None:
                 proc.kill()
                 proc.wait()
+
+
+@pytest.mark.ros
+def test_up_executor_events_runs_every_node_on_it_and_the_robot_walks(tmp_path, ros_context):
+    """`up --executor events`: each node gets $MORPHOARMS_EXECUTOR=events, and the robot
+    side still does its job: a step_forward command moves the joint goals, and the bridge
+    sends them to the simulator (its frame counter in /bridge_status goes up)."""
+    import rclpy
+    from morphoarms_msgs.msg import BridgeStatus, GestureCommand
+    from sensor_msgs.msg import JointState
+
+    from helpers import spinning
+    from morphoarms_ros import topics
+
+    proc = start_up("--sim", "--executor", "events",
+                    env={"MORPHOARMS_CONFIG_DIR": str(free_ports_config(tmp_path))}, cwd=tmp_path)
+    out = Output(proc)
+    listener = rclpy.create_node("events_executor_check", context=ros_context)
+    goals: list[JointState] = []
+    status: list[BridgeStatus] = []
+    listener.create_subscription(JointState, topics.JOINT_COMMANDS, goals.append, 10)
+    listener.create_subscription(BridgeStatus, topics.BRIDGE_STATUS, status.append, 10)
+    command = listener.create_publisher(GestureCommand, topics.GESTURE_COMMANDS, 10)
+    try:
+        assert out.wait_for(r"\[up *\] running: "), out.text()
+        for name, pid in up_children(proc.pid).items():
+            environ = Path(f"/proc/{pid}/environ").read_bytes().split(b"\0")
+            assert b"MORPHOARMS_EXECUTOR=events" in environ, name
+        with spinning(ros_context, listener):
+            assert wait_for(lambda: command.get_subscription_count() > 0, timeout=60)
+            assert wait_for(lambda: bool(status), timeout=60), out.text()
+            sent = status[-1].frames_sent
+            moving = len(goals)
+            command.publish(GestureCommand(hand=GestureCommand.RIGHT, command="step_forward"))
+            assert wait_for(lambda: len(goals) > moving + 10, timeout=60), out.text()
+            assert wait_for(lambda: status[-1].frames_sent > sent + 10, timeout=60), out.text()
+    finally:
+        listener.destroy_node()
+        stop(proc)
+    assert proc.returncode == 0, out.text()

@@ -31,6 +31,10 @@ def register(subparsers) -> None:
                              "which also publishes /twin/*)")
     parser.add_argument("--profile", choices=PROFILES, default=None, metavar="P",
                         help=f"wire profile, {' or '.join(PROFILES)} (default: the one in config/bridge.yaml)")
+    parser.add_argument("--executor", choices=("single", "events"), default=None,
+                        help="the nodes' executor: rclpy's SingleThreadedExecutor (single, the "
+                             "default) or its experimental EventsExecutor (events: about half "
+                             "the CPU; docs/benchmarks.md); sets $MORPHOARMS_EXECUTOR for them")
     parser.add_argument("--port", default=None, metavar="DEV",
                         help="serial device or pyserial URL of the STM32 (default: config/bridge.yaml)")
     parser.add_argument("--station", action="store_true",
@@ -136,6 +140,7 @@ def executables_dir():
 
 
 def run(args: argparse.Namespace) -> int:
+    import os
     import shutil
     import tempfile
     from pathlib import Path
@@ -146,6 +151,14 @@ def run(args: argparse.Namespace) -> int:
     if args.physics and not physics_available():
         print("up: --physics needs the physics twin (twin_node and mujoco), which this install "
               "does not have", file=sys.stderr)
+        return 2
+    from morphoarms_ros.node_runtime import EXECUTOR_ENV, executor_refusal
+
+    if args.executor is not None:
+        os.environ[EXECUTOR_ENV] = args.executor  # the nodes inherit it
+    refusal = executor_refusal()
+    if refusal:
+        print(f"up: {refusal}", file=sys.stderr)
         return 2
     run_dir = Path(tempfile.mkdtemp(prefix="morphoarms-up-"))
     try:
@@ -195,7 +208,6 @@ def write_description(launches, options) -> None:
 
 def _supervise(launches, options) -> int:
     import os
-    from pathlib import Path
 
     import rclpy
     from rcl_interfaces.srv import GetParameters
