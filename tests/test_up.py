@@ -556,9 +556,12 @@ def test_two_up_runs_side_by_side_on_their_own_ports_and_domains(tmp_path):
 def test_up_executor_events_runs_every_node_on_it_and_the_robot_walks(tmp_path, ros_context):
     """`up --executor events`: each node gets $MORPHOARMS_EXECUTOR=events, and the robot
     side still does its job: a step_forward command moves the joint goals, and the bridge
-    sends them to the simulator (its frame counter in /bridge_status goes up)."""
+    sends them to the simulator (its frame counter in /bridge_status goes up), and an
+    Execute goal finishes."""
     import rclpy
-    from morphoarms_msgs.msg import BridgeStatus, GestureCommand
+    from morphoarms_msgs.action import Execute
+    from morphoarms_msgs.msg import BridgeStatus, GaitStatus, GestureCommand
+    from rclpy.action import ActionClient
     from sensor_msgs.msg import JointState
 
     from helpers import spinning
@@ -572,7 +575,10 @@ def test_up_executor_events_runs_every_node_on_it_and_the_robot_walks(tmp_path, 
     status: list[BridgeStatus] = []
     listener.create_subscription(JointState, topics.JOINT_COMMANDS, goals.append, 10)
     listener.create_subscription(BridgeStatus, topics.BRIDGE_STATUS, status.append, 10)
+    gait: list[GaitStatus] = []
+    listener.create_subscription(GaitStatus, topics.GAIT_STATUS, gait.append, 10)
     command = listener.create_publisher(GestureCommand, topics.GESTURE_COMMANDS, 10)
+    execute = ActionClient(listener, Execute, topics.EXECUTE)
     try:
         assert out.wait_for(r"\[up *\] running: "), out.text()
         for name, pid in up_children(proc.pid).items():
@@ -586,6 +592,14 @@ def test_up_executor_events_runs_every_node_on_it_and_the_robot_walks(tmp_path, 
             command.publish(GestureCommand(hand=GestureCommand.RIGHT, command="step_forward"))
             assert wait_for(lambda: len(goals) > moving + 10, timeout=60), out.text()
             assert wait_for(lambda: status[-1].frames_sent > sent + 10, timeout=60), out.text()
+            # an action's execute callback awaits the primitive's end: that resumes too
+            assert wait_for(lambda: gait and not gait[-1].busy and gait[-1].last_command == "step_forward",
+                            timeout=120), out.text()
+            goal = execute.send_goal_async(Execute.Goal(command="step_left"))
+            assert wait_for(goal.done, timeout=60)
+            result = goal.result().get_result_async()
+            assert wait_for(result.done, timeout=120), out.text()
+            assert result.result().result.accepted and result.result().result.finished
     finally:
         listener.destroy_node()
         stop(proc)
