@@ -21,9 +21,11 @@ def _ready_when(tmp_path):
     return lambda launch: (tmp_path / launch.name).exists()
 
 
-# Creates its marker file, prints a line, then waits for SIGINT (exits 0 on it).
-SERVE = ("import pathlib, signal, sys, time; pathlib.Path(sys.argv[1]).touch(); print('serving', flush=True)\n"
-         "signal.signal(signal.SIGINT, lambda *a: sys.exit(0))\n"
+# Takes SIGINT (exits 0 on it), then creates its marker file and prints a line, then
+# waits. The handler comes first: ready must mean ready to be stopped (on a loaded machine
+# the supervisor's SIGINT once came between the marker and the handler).
+SERVE = ("import pathlib, signal, sys, time; signal.signal(signal.SIGINT, lambda *a: sys.exit(0))\n"
+         "pathlib.Path(sys.argv[1]).touch(); print('serving', flush=True)\n"
          "while True: time.sleep(0.05)")
 
 
