@@ -11,6 +11,10 @@
   const $ = (id) => document.getElementById(id);
   // Text from the robot (reasons, command words, port names) never becomes markup.
   const esc = (value) => String(value).replace(/[&<>"']/g, (c) => `&#${c.charCodeAt(0)};`);
+  // Markup is rebuilt only when it differs from what the element shows: the link and the
+  // decisions stay the same through most of the 30 snapshots a second.
+  const shown = {};
+  const showHTML = (id, html) => { if (shown[id] !== html) { shown[id] = html; $(id).innerHTML = html; } };
   const SVG = "http://www.w3.org/2000/svg";
   const LIMB_COLOURS = {front: "#d8572a", right: "#3a78d8", back: "#5a9a32", left: "#9b4dca"};
 
@@ -245,7 +249,7 @@
       });
       rows.push(`<tr><td><b>${limb}</b></td>${cells.join("")}</tr>`);
     }
-    $("joint-table").innerHTML = "<tr><td></td><td>shoulder</td><td>upper arm</td><td>forearm</td><td>gripper</td></tr>" + rows.join("");
+    showHTML("joint-table", "<tr><td></td><td>shoulder</td><td>upper arm</td><td>forearm</td><td>gripper</td></tr>" + rows.join(""));
     $("joints-source").textContent = snap.joints.source
       ? `joints from /${snap.joints.source}` + (snap.body ? `, body from ${snap.body.source === "twin" ? "/twin/body_pose" : "/body_pose"}` : "")
         + (snap.joints.source === "joint_commands" && snap.link ? " (the goals: no /joint_states from the bridge for over 1 s)" : "")
@@ -393,9 +397,9 @@
     if (gait.mode !== station.sheetMode && gait.mode !== "transition") { station.sheetMode = gait.mode; drawBindings(gait.mode); }
   }
   function drawDecisions(decisions) {
-    $("decisions").innerHTML = decisions.map((d) =>
+    showHTML("decisions", decisions.map((d) =>
       `<li class="${d.accepted ? "accepted" : "rejected"}" data-reason="${esc(d.reason)}">${esc(d.command)}: ` +
-      `${d.accepted ? "accepted" : "rejected, " + esc(d.reason)}</li>`).join("");
+      `${d.accepted ? "accepted" : "rejected, " + esc(d.reason)}</li>`).join(""));
   }
   function drawRecognised(list) {
     if (!list.length) return;
@@ -435,7 +439,7 @@
   }
   function drawLink(link) {
     const state = $("link-state");
-    if (!link) { state.textContent = "waiting for the bridge"; state.className = ""; $("link").innerHTML = ""; return; }
+    if (!link) { state.textContent = "waiting for the bridge"; state.className = ""; showHTML("link", ""); return; }
     state.textContent = link.state;
     state.className = link.state === "disconnected" ? "bad-text" : "";
     const loads = Object.entries(link.upper_arm_loads || {}).map(([k, v]) => `${k.split("_")[0]} ${v === null ? "–" : v.toFixed(2)}`).join(", ");
@@ -444,7 +448,7 @@
       ["reconnects", link.reconnects], ["state changes seen", link.changes], ["goals refused", link.goals_rejected],
       ["round trip", link.round_trip_ms === null ? "–" : link.round_trip_ms.toFixed(1) + " ms"],
       ["upper-arm loads", loads || "–"]];
-    $("link").innerHTML = rows.map(([k, v]) => `<tr><td>${k}</td><td>${esc(v)}</td></tr>`).join("");
+    showHTML("link", rows.map(([k, v]) => `<tr><td>${k}</td><td>${esc(v)}</td></tr>`).join(""));
   }
 
   function update(snap) {
@@ -551,11 +555,20 @@
         setTimeout(connect, retry); retry = Math.min(5000, retry * 2);
       }
     };
+    // At most one drawing per frame the browser paints: a snapshot that arrives while the
+    // previous one waits to be drawn replaces it (the latest wins, as on the server).
     events.onmessage = (e) => {
-      const snap = JSON.parse(e.data);
-      if (snap.model_version !== station.model.model_version && !loading) loadModel().then(() => update(snap));
-      else if (!loading) update(snap);
+      const first = latest === null;
+      latest = e.data;
+      if (first) requestAnimationFrame(drawLatest);
     };
+  }
+  let latest = null;
+  function drawLatest() {
+    const snap = JSON.parse(latest);
+    latest = null;
+    if (snap.model_version !== station.model.model_version && !loading) loadModel().then(() => update(snap));
+    else if (!loading) update(snap);
   }
   loadModel().then(connect);
 })();
