@@ -7,7 +7,9 @@ a real headless chromium page):
    and timed by the page's own clock (same machine) once drawn;
 2. the CPU the station costs while the robot walks: ``morphoarms up --sim --station`` with
    a scripted operator stepping continuously, the station process's CPU time over a
-   window without a page and one with a page open (percent of one core; the machine has 2);
+   window without a page and one with a page open (percent of one core; the machine has 2),
+   and in the second window every process of the robot side and the page's chromium; with
+   ``--executor single,events`` once per executor of the nodes (``up --executor``);
 3. the web server alone, today's (aiohttp) beside the one it replaced (``http.server``,
    taken from git at OLD_SERVER_COMMIT), each in a process of its own over the same
    StationState: start-up to listening, memory (RSS), ``GET /api/state`` latency, the time
@@ -15,6 +17,7 @@ a real headless chromium page):
    a page still gets its event stream after 200 viewers.
 
     scripts/ros-env.sh .venv/bin/python benchmarks/bench_station.py [--quick]
+        [--cpu-only] [--executor single[,events]]
 """
 from __future__ import annotations
 
@@ -31,6 +34,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from up_helpers import Output, station_browser, stop, up_children  # noqa: E402
 
@@ -104,11 +108,16 @@ def cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def bench_cpu(window: float) -> bool:
+def bench_cpu(window: float, executor: str = "single") -> bool:
+    from bench_latency import _process_cpu, cpu_shares
+
     from morphoarms_ros.hand_scripts import gesture_trajectory, save_trajectory
 
     tmp = Path(tempfile.mkdtemp(prefix="bench-station-"))
-    up = subprocess.Popen([str(BIN / "morphoarms"), "up", "--sim", "--station"], stdout=subprocess.PIPE,
+    command = [str(BIN / "morphoarms"), "up", "--sim", "--station"]
+    if executor != "single":  # the default as a user types it
+        command += ["--executor", executor]
+    up = subprocess.Popen(command, stdout=subprocess.PIPE,
                           stderr=subprocess.STDOUT, text=True, env=dict(os.environ, PYTHONUNBUFFERED="1"))
     out = Output(up)
     operator = page = None
@@ -136,14 +145,18 @@ def bench_cpu(window: float) -> bool:
                 page = browser()
                 page.get(url)
                 time.sleep(2.0)
-            c0, t0 = cpu_seconds(pid), time.monotonic()
+            c0, t0, every = cpu_seconds(pid), time.monotonic(), _process_cpu()
             time.sleep(window)
             figures[label] = 100.0 * (cpu_seconds(pid) - c0) / (time.monotonic() - t0)
+            shares = cpu_shares(every, _process_cpu(), up.pid, time.monotonic() - t0)
         steps_done = page.execute_script("return window.station.snapshot.gait.accepted;")
-        print(f"station CPU while walking ({window:.0f} s each, % of one core of 2): "
+        print(f"station CPU while walking, {executor} executor ({window:.0f} s each, % of one core of 2): "
               + ", ".join(f"{k} {v:.1f}%" for k, v in figures.items())
               + f"; the page drew {page.execute_script('return window.station.events;')} events "
                 f"in {window + 2:.0f} s; the gait accepted {steps_done} steps")
+        print("  with the page open, % of one core: "
+              + ", ".join(f"{n} {100 * v:.0f}" for n, v in shares)
+              + f"; in all {100 * sum(v for _, v in shares):.0f}")
         if steps_done < 2:
             print("cpu: the robot did not walk (fewer than 2 steps accepted)")
         return steps_done >= 2
@@ -280,12 +293,22 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="50 commands, 10 s CPU windows")
     parser.add_argument("--servers-only", action="store_true", help="only the web server comparison")
+    parser.add_argument("--cpu-only", action="store_true", help="only the CPU while walking")
+    parser.add_argument("--executor", default="single",
+                        help="comma-separated executors of the nodes for the CPU part, single "
+                             "and/or events (default single)")
     args = parser.parse_args(argv)
+    executors = [v.strip() for v in args.executor.split(",") if v.strip()]
+    if not executors or any(e not in ("single", "events") for e in executors):
+        parser.error(f"--executor: single and/or events, got {args.executor!r}")
     if args.servers_only:
         return 0 if bench_servers() else 1
-    ok = bench_servers()
-    ok = bench_latency(50 if args.quick else 200) and ok
-    ok = bench_cpu(10.0 if args.quick else 30.0) and ok
+    ok = True
+    if not args.cpu_only:
+        ok = bench_servers()
+        ok = bench_latency(50 if args.quick else 200) and ok
+    for executor in executors:
+        ok = bench_cpu(10.0 if args.quick else 30.0, executor) and ok
     return 0 if ok else 1
 
 
