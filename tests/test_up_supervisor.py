@@ -132,3 +132,23 @@ def test_a_process_that_ignores_sigint_is_ended_and_reported(tmp_path):
     text = out.getvalue()
     assert "stubborn did not stop on SIGINT" in text
     assert text.strip().endswith("error: stubborn did not stop on SIGINT and had to be ended")
+
+
+def test_a_child_that_prints_bytes_of_no_utf8_is_relayed_and_never_blocks(tmp_path):
+    """A reader that died on a decoding error left the child blocked on a full pipe (64 KB)."""
+    out = io.StringIO()
+    noisy = Launch("noisy", "morphoarms", sys.executable, arguments=(
+        "-c", "import pathlib, signal, sys, time; signal.signal(signal.SIGINT, lambda *a: sys.exit(0))\n"
+              "for i in range(2000): sys.stdout.buffer.write(b'frame \\xff\\xfe ' + b'x' * 60 + b'\\n')\n"
+              "sys.stdout.flush(); print('after the noise', flush=True); pathlib.Path(sys.argv[1]).touch()\n"
+              "while True: time.sleep(0.05)", str(tmp_path / "noisy")))
+    stop = threading.Event()
+    supervisor = Supervisor([noisy], _ready_when(tmp_path), policy=FAST, out=out)
+    result = {}
+    thread = threading.Thread(target=lambda: result.setdefault("code", supervisor.run(
+        stop, on_ready=lambda: stop.set())))
+    thread.start()
+    thread.join(timeout=120)
+    assert result["code"] == 0
+    text = out.getvalue()
+    assert "after the noise" in text and "frame \ufffd\ufffd" in text

@@ -115,6 +115,8 @@ class Supervisor:
                 self._out = None
 
     def _read(self, child: Child, stream) -> None:
+        # Bytes that are no UTF-8 arrive replaced (errors="replace" in _spawn): a decoding
+        # error here would end the reader, and the child would then block on a full pipe.
         for line in stream:
             line = line.rstrip("\n")
             child.recent.append(line)
@@ -130,7 +132,8 @@ class Supervisor:
         try:
             child.proc = subprocess.Popen(
                 child.launch.argv(self._bin_dir), env=self._env, stdin=subprocess.DEVNULL,
-                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, bufsize=1,
+                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, errors="replace",
+                bufsize=1,
                 start_new_session=True, preexec_fn=_die_with_parent)
         except OSError as exc:
             raise StartError(f"{child.name} could not start: {exc}") from None
