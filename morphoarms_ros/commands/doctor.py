@@ -93,7 +93,8 @@ def check_discovery(timeout: float) -> Check:
                      "fix the rclpy import first")
     topic = f"/morphoarms_doctor_{os.getpid()}"
     talker = subprocess.Popen([sys.executable, "-c", _TALKER, topic],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+                              stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                              errors="replace")
     context = rclpy.Context()
     rclpy.init(context=context)
     node = rclpy.create_node("morphoarms_doctor", context=context)

@@ -199,10 +199,10 @@ def replay_ros(bag_path: str | Path, settings: ReplaySettings, rate: float = DEF
             extra = ["--params-file", str(port_file)] if name == "serial_bridge_node" else []
             procs[name] = subprocess.Popen(_node_command(name, settings, extra), env=env,
                                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                           text=True)
+                                           text=True, errors="replace")
         if recorder is not None:  # what shows the robot in the recording (docs/viewers.md)
             procs[TF_NODE] = subprocess.Popen(_tf_node_command(), env=env, stdout=subprocess.PIPE,
-                                              stderr=subprocess.STDOUT, text=True)
+                                              stderr=subprocess.STDOUT, text=True, errors="replace")
         driver.publish_clock(start_ns)
         deadline = time.monotonic() + startup_timeout
         while driver.matched() or (recorder is not None and not _tf_recording(recorder)):
