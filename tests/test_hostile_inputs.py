@@ -313,3 +313,14 @@ def test_an_empty_port_is_an_error_not_the_default(capsys):
     assert "the serial port is empty" in _error_line(capsys)
     assert morphoarms(["doctor", "--port", "", "--timeout", "0.1"]) == 1
     assert "the serial port is empty" in capsys.readouterr().out
+
+
+def test_a_golden_that_cannot_be_read_is_an_error_before_the_demo_runs(tmp_path, capsys):
+    """Before, the demo ran, then said "note: no golden to check against" and exited 0."""
+    missing = tmp_path / "golden.json"
+    assert morphoarms(["demo", "--golden", str(missing)]) == 2
+    captured = capsys.readouterr()
+    assert captured.err.startswith("error: --golden: cannot read") and str(missing) in captured.err
+    assert "commands:" not in captured.out and "MorphoArms demo" not in captured.out
+    assert morphoarms(["demo", "--physics", "--golden", str(missing)]) == 2
+    assert "checked against its recorded outcome" in capsys.readouterr().err
