@@ -215,3 +215,21 @@ def test_the_lockstep_executor_refuses_a_publisher_made_after_its_node_was_added
     finally:
         executor.shutdown()
         node.destroy_node()
+
+
+def test_a_realtime_replays_node_output_is_drained_as_it_comes():
+    """A node's log to a pipe nobody read blocked it after 64 KB (a long session of
+    rejected poses at --log-level warn writes that much): its output is read as it comes,
+    the last lines kept."""
+    import subprocess
+    import sys
+
+    from morphoarms_ros.session.ros_replay import OUTPUT_LINES_KEPT, _drained, _output
+
+    proc = _drained(subprocess.Popen(
+        [sys.executable, "-c", "import sys\nfor i in range(5000): print('warn: pose rejected', i, 'x' * 60)\n"
+                               "print('still running', flush=True)"],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, errors="replace"))
+    assert proc.wait(timeout=60) == 0  # 350 KB: it would block at 64 KB undrained
+    lines = _output(proc).splitlines()
+    assert len(lines) == OUTPUT_LINES_KEPT and lines[-1] == "still running"

@@ -22,6 +22,7 @@ import sys
 import tempfile
 import threading
 import time
+from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -197,19 +198,20 @@ def replay_ros(bag_path: str | Path, settings: ReplaySettings, rate: float = DEF
             "port": serial_url, "profile": profile}}}))
         for name in NODES:
             extra = ["--params-file", str(port_file)] if name == "serial_bridge_node" else []
-            procs[name] = subprocess.Popen(_node_command(name, settings, extra), env=env,
-                                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                           text=True, errors="replace")
+            procs[name] = _drained(subprocess.Popen(
+                _node_command(name, settings, extra), env=env, stdout=subprocess.PIPE,
+                stderr=subprocess.STDOUT, text=True, errors="replace"))
         if recorder is not None:  # what shows the robot in the recording (docs/viewers.md)
-            procs[TF_NODE] = subprocess.Popen(_tf_node_command(), env=env, stdout=subprocess.PIPE,
-                                              stderr=subprocess.STDOUT, text=True, errors="replace")
+            procs[TF_NODE] = _drained(subprocess.Popen(
+                _tf_node_command(), env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                text=True, errors="replace"))
         driver.publish_clock(start_ns)
         deadline = time.monotonic() + startup_timeout
         while driver.matched() or (recorder is not None and not _tf_recording(recorder)):
             for name, proc in procs.items():
                 if proc.poll() is not None:
                     raise RosReplayError(f"{name} exited with code {proc.returncode} at start-up:\n"
-                                         + (proc.stdout.read() if proc.stdout else ""))
+                                         + _output(proc))
             if time.monotonic() > deadline:
                 missing = driver.matched() or [f"{TF_NODE} and the recorder on /tf"]
                 raise RosReplayError("the nodes did not match within "
@@ -250,11 +252,11 @@ def replay_ros(bag_path: str | Path, settings: ReplaySettings, rate: float = DEF
                 proc.send_signal(signal.SIGINT)
         for name, proc in procs.items():
             try:
-                out, _ = proc.communicate(timeout=10)
+                proc.wait(timeout=10)
             except subprocess.TimeoutExpired:
                 proc.kill()
-                out, _ = proc.communicate()
-            logs[name] = out or ""
+                proc.wait()
+            logs[name] = _output(proc)
         executor.shutdown()
         spin.join(timeout=5)
         if recorder is not None:
@@ -302,12 +304,37 @@ def check_rate(rate: float) -> None:
                          f"second), got {rate!r}")
 
 
+def _drained(proc: subprocess.Popen) -> subprocess.Popen:
+    """Reads the node's output as it comes, keeping the last lines: a pipe nobody reads
+    fills after 64 KB, and the node then blocks in its logger (a long session of rejected
+    poses writes that much even at --log-level warn)."""
+    lines: deque[str] = deque(maxlen=OUTPUT_LINES_KEPT)
+
+    def read() -> None:
+        for line in proc.stdout:
+            lines.append(line)
+
+    proc.reader = threading.Thread(target=read, daemon=True, name="replay-node-output")
+    proc.reader.start()
+    proc.kept_lines = lines
+    return proc
+
+
+#: The lines of a node's output a realtime replay keeps (for errors and the report).
+OUTPUT_LINES_KEPT = 2000
+
+
+def _output(proc: subprocess.Popen) -> str:
+    """The output kept of a node that has ended (or the part read so far)."""
+    proc.reader.join(timeout=5)
+    return "".join(proc.kept_lines)
+
+
 def _check_alive(procs: dict[str, subprocess.Popen]) -> None:
     for name, proc in procs.items():
         if proc.poll() is not None:
-            output = proc.stdout.read() if proc.stdout else ""
             raise RosReplayError(f"{name} exited with code {proc.returncode} during the "
-                                 f"replay; its output:\n{output[-3000:]}")
+                                 f"replay; its output:\n{_output(proc)[-3000:]}")
 
 
 def _sleep_until(deadline: float) -> None:
