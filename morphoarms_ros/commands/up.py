@@ -7,6 +7,7 @@ import sys
 import threading
 
 from morphoarms_ros.commands._arguments import integer, nonempty
+from morphoarms_ros.node_runtime import EXECUTORS
 
 
 def register(subparsers) -> None:
@@ -31,7 +32,7 @@ def register(subparsers) -> None:
                              "which also publishes /twin/*)")
     parser.add_argument("--profile", choices=PROFILES, default=None, metavar="P",
                         help=f"wire profile, {' or '.join(PROFILES)} (default: the one in config/bridge.yaml)")
-    parser.add_argument("--executor", choices=("single", "events"), default=None,
+    parser.add_argument("--executor", choices=EXECUTORS, default=None,
                         help="the nodes' executor: rclpy's SingleThreadedExecutor (single, the "
                              "default) or its experimental EventsExecutor (events: about half "
                              "the CPU; docs/benchmarks.md); sets $MORPHOARMS_EXECUTOR for them")
