@@ -217,6 +217,31 @@ def test_the_lockstep_executor_refuses_a_publisher_made_after_its_node_was_added
         node.destroy_node()
 
 
+def test_the_lockstep_executor_polls_the_timers_its_nodes_had_and_refuses_a_later_one(
+        ros_context):
+    """The executor keeps its nodes' timers as they were added: it fires those, and a
+    timer made later, which it would never fire, is refused like a late publisher."""
+    from morphoarms_ros.session.lockstep import LockstepError, lockstep_executor
+
+    node = rclpy.create_node("lockstep_late_timer", context=ros_context)
+    executor = lockstep_executor(ros_context)
+    fired = []
+    try:
+        node.create_timer(0.001, lambda: fired.append("early"))
+        executor.add_node(node)
+        executor.check_counted()
+        deadline = time.monotonic() + 5.0
+        while not fired and time.monotonic() < deadline:  # a wall-clock timer of 1 ms
+            executor.drain()
+        assert fired and set(fired) == {"early"}
+        node.create_timer(0.25, lambda: fired.append("late"))
+        with pytest.raises(LockstepError, match="a timer of 0.25 s"):
+            executor.check_counted()
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+
+
 def test_a_realtime_replays_node_output_is_drained_as_it_comes():
     """A node's log to a pipe nobody read blocked it after 64 KB (a long session of
     rejected poses at --log-level warn writes that much): its output is read as it comes,

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import inspect
 import itertools
+import math
 import os
 import time
 from pathlib import Path
@@ -22,7 +23,9 @@ from typing import Callable
 
 from firmware_bridge.stm32_sim import serve_loopback, stop_loopback
 from morphoarms_ros import topics
-from morphoarms_ros.session.bags import SessionBag
+from morphoarms_ros.mocap.pose_cdr import decode_pose_fast
+from morphoarms_ros.mocap.relay import configured_workspace_radius, within_workspace
+from morphoarms_ros.session.bags import BagError, SessionBag
 from morphoarms_ros.session.core_replay import (RUN_ON_LIMIT_S, RUN_ON_S, ReplaySettings,
                                                 TimerGrid, check_hand_topics, gait_idle_after,
                                                 note_gripper_point, session_duration)
@@ -56,6 +59,10 @@ def lockstep_executor(context):
     (measured: 170 us against 55 us for ten). Services, clients, guard conditions and
     action servers are not served while draining: a replay calls none of them.
 
+    The timers are the nodes' as they were added, in node order (asking each node for its
+    timers on every batch was a tenth of a lockstep replay); like a publisher, a timer made
+    later is a LockstepError (check_counted).
+
     Every publisher of the nodes added is counted (all of the replay's publishers are in
     this process, and DDS delivers to a reader of the same process as it publishes), so a
     subscription is taken from only while its topic has messages it has not taken: most
@@ -73,6 +80,8 @@ def lockstep_executor(context):
         def __init__(self):
             super().__init__(context=context)
             self._order: list = []
+            #: (timer, its handle's is_timer_ready) of the nodes added, in node order.
+            self._timers: list[tuple] = []
             #: Per topic, the messages published on it by the nodes added.
             self._published: defaultdict[str, int] = defaultdict(int)
             #: Per subscription in node order: [subscription, topic, messages taken] (None
@@ -84,6 +93,7 @@ def lockstep_executor(context):
             added = super().add_node(node)
             if added:
                 self._order.append(node)
+                self._timers += [(timer, timer.handle.is_timer_ready) for timer in node.timers]
                 for publisher in node.publishers:
                     self._count_publishes(publisher)
                 self._subscriptions += [[sub, sub.topic_name, None] for sub in node.subscriptions]
@@ -102,10 +112,13 @@ def lockstep_executor(context):
             """LockstepError if a node made a publisher or subscription after it was
             added: what it published would not have been taken in step."""
             counted = {id(entry[0]) for entry in self._subscriptions}
+            polled = {id(timer) for timer, _ in self._timers}
             for node in self._order:
                 late = [p.topic_name for p in node.publishers
                         if getattr(p.publish, "__name__", "") != "counted"]
                 late += [s.topic_name for s in node.subscriptions if id(s) not in counted]
+                late += [f"a timer of {t.timer_period_ns * 1e-9:g} s" for t in node.timers
+                         if id(t) not in polled]
                 if late:
                     raise LockstepError(f"{node.get_name()} made {', '.join(late)} after it "
                                         "was added to the lockstep executor")
@@ -117,6 +130,8 @@ def lockstep_executor(context):
                 gone = set(node.subscriptions)
                 self._subscriptions = [entry for entry in self._subscriptions
                                        if entry[0] not in gone]
+                stopped = {id(timer) for timer in node.timers}
+                self._timers = [entry for entry in self._timers if id(entry[0]) not in stopped]
 
         def get_nodes(self):
             return list(self._order)
@@ -126,8 +141,7 @@ def lockstep_executor(context):
             total = 0
             published = self._published
             while True:
-                timers = [timer for node in self._order for timer in node.timers
-                          if timer.handle.is_timer_ready()]
+                timers = [timer for timer, ready in self._timers if ready()]
                 takes = []
                 for entry in self._subscriptions:
                     sub, topic, taken = entry
@@ -378,6 +392,7 @@ def replay_lockstep(bag_path: str | Path, settings: ReplaySettings,
             nodes_made["gait"] = gait
             nodes = [gesture, gait, bridge]
             driver.time_sources = [node._time_source for node in nodes]
+            clocks = [node.get_clock().handle for node in nodes]
             executor = lockstep_executor(context)
             for node in (driver.node, gesture, gait, bridge):
                 executor.add_node(node)
@@ -387,7 +402,7 @@ def replay_lockstep(bag_path: str | Path, settings: ReplaySettings,
 
             def step_to(t_ns: int) -> None:
                 driver.set_clock(t_ns)
-                _settle(executor, nodes, t_ns)
+                _settle(executor, clocks, t_ns)
 
             def advance(until_ns: int, settle: bool = True) -> None:
                 """Step through the timers due by ``until_ns``, then the clock to it (left
@@ -415,7 +430,7 @@ def replay_lockstep(bag_path: str | Path, settings: ReplaySettings,
                 if recording is not None:
                     recording.pose(hand, message.log_time_ns, message.raw)
                 driver.pose_pubs[hand].publish(_deliverable(bag, message, driver.invalid_pose))
-                _settle(executor, nodes, log_ns)
+                _settle(executor, clocks, log_ns)
                 end_ns = log_ns
                 count += 1
                 if progress is not None and count % 2000 == 0:
@@ -458,12 +473,6 @@ def _deliverable(bag: SessionBag, message, invalid):
     """The bag's bytes unchanged, or for a message that does not decode, or whose finite
     position lies beyond the relay's workspace_radius, ``invalid`` (NaN position) stamped
     with the message's log time (core mode: an invalid sample then)."""
-    import math
-
-    from morphoarms_ros.mocap.relay import configured_workspace_radius, within_workspace
-    from morphoarms_ros.session.bags import BagError
-    from morphoarms_ros.mocap.pose_cdr import decode_pose_fast
-
     decoded = decode_pose_fast(message.raw)
     if decoded is not None:
         position = decoded[1]
@@ -482,14 +491,16 @@ def _deliverable(bag: SessionBag, message, invalid):
     return message.raw
 
 
-def _settle(executor, nodes, t_ns: int, timeout: float = 10.0) -> None:
-    """Run callbacks until every node's clock reads ``t_ns`` and no timer of theirs is due
-    (drain() returns only once no timer is ready)."""
+def _settle(executor, clocks, t_ns: int, timeout: float = 10.0) -> None:
+    """Run callbacks until every node's clock (``clocks``: their handles) reads ``t_ns`` and
+    no timer of theirs is due (drain() returns only once no timer is ready)."""
     deadline = None
-    clocks = [node.get_clock().handle for node in nodes]
     while True:
         executor.drain()
-        if all(clock.get_now().nanoseconds == t_ns for clock in clocks):
+        for clock in clocks:
+            if clock.get_now().nanoseconds != t_ns:
+                break
+        else:
             return
         if deadline is None:
             deadline = time.monotonic() + timeout
