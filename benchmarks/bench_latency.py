@@ -25,8 +25,8 @@ CLOCK_MONOTONIC, the same in every process). Per accepted gesture:
 
 and the end-to-end sum, p50 / p99 / max over the gestures, and each process's share of a
 core while the gestures ran (the contention the tails come from). ``--executor
-single,events`` measures each setup with the nodes on rclpy's SingleThreadedExecutor (the
-default) and on its experimental EventsExecutor (``up --executor events``), side by side. The listener hears a message
+single,events`` measures each setup with the nodes on rclpy's SingleThreadedExecutor (``up
+--executor single``) and on its EventsExecutor (the default), side by side. The listener hears a message
 after the node it goes to may already have acted on it, so "bridge" can be negative when
 this process is the slower subscriber; "gait + bridge" does not depend on it.
 
@@ -53,6 +53,8 @@ sys.path.insert(0, str(REPO))
 sys.path.insert(0, str(REPO / "tests"))
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 os.environ.setdefault("ROS_DOMAIN_ID", str(os.getpid() % 100 + 1))
+
+from morphoarms_ros.node_runtime import DEFAULT_EXECUTOR, EXECUTORS  # noqa: E402
 
 #: Seconds between gestures: a step that changes direction takes 6.4 s at the servos' speed.
 GESTURE_PERIOD = 7.0
@@ -191,7 +193,7 @@ class RobotSide:
         env = dict(os.environ, PYTHONUNBUFFERED="1", MORPHOARMS_SIM_FRAME_LOG=str(frame_log))
         command = [str(Path(sys.executable).parent / "morphoarms"), "up", "--sim", "--physics",
                    "--station", "--relay-port", str(relay_port), "--station-port", str(station_port)]
-        if executor != "single":  # the default as a user types it
+        if executor != DEFAULT_EXECUTOR:  # the default as a user types it
             command += ["--executor", executor]
         self.proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                      text=True, env=env, cwd=tmp)
@@ -314,7 +316,7 @@ def cpu_shares(before: dict, after: dict, root: int, seconds: float) -> list[tup
     return sorted(((n, v) for n, v in shares.items() if v >= 0.005), key=lambda kv: -kv[1])
 
 
-def measure(setup: str, hogs: int, count: int, executor: str = "single") -> dict[str, list[float]] | None:
+def measure(setup: str, hogs: int, count: int, executor: str = DEFAULT_EXECUTOR) -> dict[str, list[float]] | None:
     from morphoarms_ros.hand_scripts import gesture_trajectory
     from morphoarms_ros.mocap import OperatorFrame, build_vicon_datagram
     from morphoarms_ros.vocabulary import Mode
@@ -413,9 +415,9 @@ def main(argv=None) -> int:
                         help="the whole robot side (default), the four nodes alone, or both")
     parser.add_argument("--hogs", default="0,2",
                         help="comma-separated numbers of CPU hogs, one run each (default 0,2)")
-    parser.add_argument("--executor", default="single",
+    parser.add_argument("--executor", default=DEFAULT_EXECUTOR,
                         help="comma-separated executors of the nodes, single and/or events, "
-                             "one run each (default single)")
+                             f"one run each (default {DEFAULT_EXECUTOR})")
     args = parser.parse_args(argv)
     if args.quick:
         args.count = 8
@@ -428,8 +430,8 @@ def main(argv=None) -> int:
     if not hog_counts or any(not 0 <= n <= 16 for n in hog_counts):
         parser.error("--hogs: each number must be between 0 and 16")
     executors = [v.strip() for v in args.executor.split(",") if v.strip()]
-    if not executors or any(e not in ("single", "events") for e in executors):
-        parser.error(f"--executor: single and/or events, got {args.executor!r}")
+    if not executors or any(e not in EXECUTORS for e in executors):
+        parser.error(f"--executor: {' and/or '.join(EXECUTORS)}, got {args.executor!r}")
     setups = ("robot", "bare") if args.setup == "both" else (args.setup,)
     rows = []
     for setup in setups:

@@ -36,6 +36,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from morphoarms_ros.node_runtime import DEFAULT_EXECUTOR, EXECUTORS  # noqa: E402
 from up_helpers import Output, station_browser, stop, up_children  # noqa: E402
 
 BIN = Path(sys.executable).parent
@@ -108,14 +109,14 @@ def cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def bench_cpu(window: float, executor: str = "single") -> bool:
+def bench_cpu(window: float, executor: str = DEFAULT_EXECUTOR) -> bool:
     from bench_latency import _process_cpu, cpu_shares
 
     from morphoarms_ros.hand_scripts import gesture_trajectory, save_trajectory
 
     tmp = Path(tempfile.mkdtemp(prefix="bench-station-"))
     command = [str(BIN / "morphoarms"), "up", "--sim", "--station"]
-    if executor != "single":  # the default as a user types it
+    if executor != DEFAULT_EXECUTOR:  # the default as a user types it
         command += ["--executor", executor]
     up = subprocess.Popen(command, stdout=subprocess.PIPE,
                           stderr=subprocess.STDOUT, text=True, env=dict(os.environ, PYTHONUNBUFFERED="1"))
@@ -294,13 +295,13 @@ def main(argv=None) -> int:
     parser.add_argument("--quick", action="store_true", help="50 commands, 10 s CPU windows")
     parser.add_argument("--servers-only", action="store_true", help="only the web server comparison")
     parser.add_argument("--cpu-only", action="store_true", help="only the CPU while walking")
-    parser.add_argument("--executor", default="single",
+    parser.add_argument("--executor", default=DEFAULT_EXECUTOR,
                         help="comma-separated executors of the nodes for the CPU part, single "
-                             "and/or events (default single)")
+                             f"and/or events (default {DEFAULT_EXECUTOR})")
     args = parser.parse_args(argv)
     executors = [v.strip() for v in args.executor.split(",") if v.strip()]
-    if not executors or any(e not in ("single", "events") for e in executors):
-        parser.error(f"--executor: single and/or events, got {args.executor!r}")
+    if not executors or any(e not in EXECUTORS for e in executors):
+        parser.error(f"--executor: {' and/or '.join(EXECUTORS)}, got {args.executor!r}")
     if args.servers_only:
         return 0 if bench_servers() else 1
     ok = True

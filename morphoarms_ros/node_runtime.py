@@ -73,16 +73,18 @@ def init_rclpy(args: Sequence[str] | None, context=None) -> str | None:
     return None
 
 
-#: Which executor the nodes spin on: rclpy's SingleThreadedExecutor ("single", the
-#: default) or its EventsExecutor ("events": about half the robot side's CPU in
-#: docs/benchmarks.md, but experimental in Jazzy, so chosen, not the default). `up
+#: Which executor the nodes spin on: rclpy's EventsExecutor ("events", the default:
+#: about half the robot side's CPU, and the operator's latency within its aim, in
+#: docs/benchmarks.md) or its SingleThreadedExecutor ("single": rclpy files the
+#: EventsExecutor under experimental in Jazzy, so the stable one stays a choice). `up
 #: --executor` sets it for the nodes it starts.
 EXECUTOR_ENV = "MORPHOARMS_EXECUTOR"
-EXECUTORS = ("single", "events")
+EXECUTORS = ("events", "single")
+DEFAULT_EXECUTOR = "events"
 
 
 def executor_kind() -> str:
-    return os.environ.get(EXECUTOR_ENV) or "single"
+    return os.environ.get(EXECUTOR_ENV) or DEFAULT_EXECUTOR
 
 
 def executor_refusal() -> str | None:

@@ -18,6 +18,8 @@ from morphoarms_ros.bringup.supervisor import error_sentence
 from morphoarms_ros.bringup.table import NODES, SIM_NAME, Options, plan
 from morphoarms_ros.commands.up import physics_available
 from morphoarms_ros.config import config_dir
+from morphoarms_ros.node_runtime import (DEFAULT_EXECUTOR, EXECUTOR_ENV, EXECUTORS, executor_kind,
+                                         executor_refusal)
 
 from helpers import REPO, VENV_BIN, wait_for
 from up_helpers import Output, config_copy, free_ports_config, start_up, stop, up_children
@@ -552,12 +554,27 @@ def test_two_up_runs_side_by_side_on_their_own_ports_and_domains(tmp_path):
                 proc.wait()
 
 
+def test_the_nodes_spin_on_the_events_executor_unless_told_otherwise(monkeypatch):
+    """The default is the EventsExecutor (docs/benchmarks.md: half the CPU, the latency
+    aim met); $MORPHOARMS_EXECUTOR=single chooses the SingleThreadedExecutor, and a name
+    that is neither is refused in one sentence."""
+    monkeypatch.delenv(EXECUTOR_ENV, raising=False)
+    assert executor_kind() == DEFAULT_EXECUTOR == "events" and executor_refusal() is None
+    monkeypatch.setenv(EXECUTOR_ENV, "single")
+    assert executor_kind() == "single" and executor_refusal() is None
+    monkeypatch.setenv(EXECUTOR_ENV, "multi")
+    assert executor_refusal() == ("$MORPHOARMS_EXECUTOR is 'multi'; choose events or single "
+                                  "(or leave it unset)")
+
+
 @pytest.mark.ros
-def test_up_executor_events_runs_every_node_on_it_and_the_robot_walks(tmp_path, ros_context):
-    """`up --executor events`: each node gets $MORPHOARMS_EXECUTOR=events, and the robot
-    side still does its job: a step_forward command moves the joint goals, and the bridge
-    sends them to the simulator (its frame counter in /bridge_status goes up), and an
-    Execute goal finishes."""
+@pytest.mark.parametrize("executor", EXECUTORS)
+def test_up_executor_runs_every_node_on_it_and_the_robot_walks(executor, tmp_path, ros_context):
+    """`up --executor X`: each node gets $MORPHOARMS_EXECUTOR=X, and the robot side still
+    does its job: a step_forward command moves the joint goals, and the bridge sends them
+    to the simulator (its frame counter in /bridge_status goes up), and an Execute goal
+    finishes (its execute callback awaits the primitive's end, which the EventsExecutor
+    of rclpy 7.1.6 must resume)."""
     import rclpy
     from morphoarms_msgs.action import Execute
     from morphoarms_msgs.msg import BridgeStatus, GaitStatus, GestureCommand
@@ -567,10 +584,10 @@ def test_up_executor_events_runs_every_node_on_it_and_the_robot_walks(tmp_path, 
     from helpers import spinning
     from morphoarms_ros import topics
 
-    proc = start_up("--sim", "--executor", "events",
+    proc = start_up("--sim", "--executor", executor,
                     env={"MORPHOARMS_CONFIG_DIR": str(free_ports_config(tmp_path))}, cwd=tmp_path)
     out = Output(proc)
-    listener = rclpy.create_node("events_executor_check", context=ros_context)
+    listener = rclpy.create_node(f"{executor}_executor_check", context=ros_context)
     goals: list[JointState] = []
     status: list[BridgeStatus] = []
     listener.create_subscription(JointState, topics.JOINT_COMMANDS, goals.append, 10)
@@ -583,7 +600,7 @@ def test_up_executor_events_runs_every_node_on_it_and_the_robot_walks(tmp_path, 
         assert out.wait_for(r"\[up *\] running: "), out.text()
         for name, pid in up_children(proc.pid).items():
             environ = Path(f"/proc/{pid}/environ").read_bytes().split(b"\0")
-            assert b"MORPHOARMS_EXECUTOR=events" in environ, name
+            assert f"MORPHOARMS_EXECUTOR={executor}".encode() in environ, name
         with spinning(ros_context, listener):
             assert wait_for(lambda: command.get_subscription_count() > 0, timeout=60)
             assert wait_for(lambda: bool(status), timeout=60), out.text()

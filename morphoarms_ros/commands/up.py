@@ -33,9 +33,10 @@ def register(subparsers) -> None:
     parser.add_argument("--profile", choices=PROFILES, default=None, metavar="P",
                         help=f"wire profile, {' or '.join(PROFILES)} (default: the one in config/bridge.yaml)")
     parser.add_argument("--executor", choices=EXECUTORS, default=None,
-                        help="the nodes' executor: rclpy's SingleThreadedExecutor (single, the "
-                             "default) or its experimental EventsExecutor (events: about half "
-                             "the CPU; docs/benchmarks.md); sets $MORPHOARMS_EXECUTOR for them")
+                        help="the nodes' executor: rclpy's EventsExecutor (events, the default: "
+                             "about half the CPU; docs/benchmarks.md) or its "
+                             "SingleThreadedExecutor (single: the EventsExecutor is "
+                             "experimental in Jazzy); sets $MORPHOARMS_EXECUTOR for them")
     parser.add_argument("--port", default=None, metavar="DEV",
                         help="serial device or pyserial URL of the STM32 (default: config/bridge.yaml)")
     parser.add_argument("--station", action="store_true",
