@@ -316,6 +316,14 @@ def cpu_shares(before: dict, after: dict, root: int, seconds: float) -> list[tup
     return sorted(((n, v) for n, v in shares.items() if v >= 0.005), key=lambda kv: -kv[1])
 
 
+def executor_list(parser: argparse.ArgumentParser, value: str) -> list[str]:
+    """The comma-separated --executor value of bench_latency and bench_station, checked."""
+    executors = [v.strip() for v in value.split(",") if v.strip()]
+    if not executors or any(e not in EXECUTORS for e in executors):
+        parser.error(f"--executor: {' and/or '.join(EXECUTORS)}, got {value!r}")
+    return executors
+
+
 def measure(setup: str, hogs: int, count: int, executor: str = DEFAULT_EXECUTOR) -> dict[str, list[float]] | None:
     from morphoarms_ros.hand_scripts import gesture_trajectory
     from morphoarms_ros.mocap import OperatorFrame, build_vicon_datagram
@@ -429,9 +437,7 @@ def main(argv=None) -> int:
         parser.error(f"--hogs must be comma-separated whole numbers, got {args.hogs!r}")
     if not hog_counts or any(not 0 <= n <= 16 for n in hog_counts):
         parser.error("--hogs: each number must be between 0 and 16")
-    executors = [v.strip() for v in args.executor.split(",") if v.strip()]
-    if not executors or any(e not in EXECUTORS for e in executors):
-        parser.error(f"--executor: {' and/or '.join(EXECUTORS)}, got {args.executor!r}")
+    executors = executor_list(parser, args.executor)
     setups = ("robot", "bare") if args.setup == "both" else (args.setup,)
     rows = []
     for setup in setups:

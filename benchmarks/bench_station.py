@@ -36,7 +36,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from morphoarms_ros.node_runtime import DEFAULT_EXECUTOR, EXECUTORS  # noqa: E402
+from morphoarms_ros.node_runtime import DEFAULT_EXECUTOR  # noqa: E402
 from up_helpers import Output, station_browser, stop, up_children  # noqa: E402
 
 BIN = Path(sys.executable).parent
@@ -299,9 +299,9 @@ def main(argv=None) -> int:
                         help="comma-separated executors of the nodes for the CPU part, single "
                              f"and/or events (default {DEFAULT_EXECUTOR})")
     args = parser.parse_args(argv)
-    executors = [v.strip() for v in args.executor.split(",") if v.strip()]
-    if not executors or any(e not in EXECUTORS for e in executors):
-        parser.error(f"--executor: {' and/or '.join(EXECUTORS)}, got {args.executor!r}")
+    from bench_latency import executor_list
+
+    executors = executor_list(parser, args.executor)
     if args.servers_only:
         return 0 if bench_servers() else 1
     ok = True
