@@ -14,7 +14,8 @@ peak RSS from the kernel, wall time and the child's CPU time):
   peak RSS (aim < 80 MB at 30:16);
 - ``morphoarms replay BAG --mode ros --json r.json`` (lockstep) on 7:34: real-time factor
   (aim > 20x) and whether its report equals core mode's byte for byte;
-- ``morphoarms replay`` of a 1 s bag: the start-up cost;
+- ``morphoarms replay`` of a 1 s bag: the start-up cost; ``morphoarms --help``: the
+  parser's, which every command pays first;
 - bag reading: raw messages/s and decoded poses/s (our fast path and the rosbags
   typestore), mcap and sqlite3, in-process.
 
@@ -197,6 +198,9 @@ def main(argv=None) -> int:
                  for i in range(3)]
         print(f"start-up: morphoarms replay of a 1 s bag: {_median(start, 0):.2f} s wall, "
               f"{_median(start, 1):.2f} s CPU (median of 3)")
+        helps = [run_cli(["--help"]) for _ in range(5)]
+        print(f"start-up: morphoarms --help (the parser every command builds first): "
+              f"{_median(helps, 0):.2f} s wall, {_median(helps, 1):.2f} s CPU (median of 5)")
         if not args.no_ros:
             out = tmp / "ros.json"
             wall, cpu, rss, code = run_cli(["replay", str(bags[short]), "--mode", "ros",

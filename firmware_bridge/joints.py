@@ -15,6 +15,8 @@ from functools import cached_property
 from typing import Mapping
 
 LIMBS: tuple[str, ...] = ("front", "right", "back", "left")
+#: The limb that becomes the manipulator in manipulation mode.
+MANIPULATOR_LIMB = "front"
 LIMB_KINDS: tuple[str, ...] = ("shoulder", "upper_arm", "forearm")
 JOINT_KINDS: tuple[str, ...] = LIMB_KINDS + ("gripper",)
 

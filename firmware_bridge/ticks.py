@@ -59,12 +59,6 @@ def _masked_length(payload: bytes | bytearray, per_servo: int) -> int | None:
 _FIXED_LENGTHS = {HEARTBEAT: 0, REBOOT: 0, TORQUE: 1, WATCHDOG: 4, STATUS: STATUS_LENGTH}
 
 
-def _length_plausible(cmd: int, length: int) -> bool:
-    if cmd in (GOAL, SPEEDS):
-        return length >= 2 and length % 2 == 0 and length <= 2 + 2 * SERVOS
-    return _FIXED_LENGTHS.get(cmd) == length
-
-
 def payload_is_valid(cmd: int, payload: bytes | bytearray) -> bool:
     n = len(payload)
     if cmd in (GOAL, SPEEDS):
@@ -169,9 +163,11 @@ def speeds_of(frame: Frame) -> dict[int, int]:
     return _unmasked(frame.data)
 
 
-#: Every (CMD, LEN) pair _length_plausible accepts.
-_PLAUSIBLE = frozenset((cmd, length) for cmd in range(256) for length in range(256)
-                       if _length_plausible(cmd, length))
+#: Every (CMD, LEN) pair a frame can have: a masked command's mask and two bytes per servo
+#: (at most all of them), the others their fixed length.
+_PLAUSIBLE = frozenset([(cmd, length) for cmd in (GOAL, SPEEDS)
+                        for length in range(2, 2 + 2 * SERVOS + 1, 2)]
+                       + list(_FIXED_LENGTHS.items()))
 
 
 class Decoder:

@@ -100,3 +100,20 @@ def test_a_core_replay_does_not_import_scipy():
                             timeout=300)
     assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
     assert result.stdout.strip().splitlines()[-1] == "[]"
+
+
+def test_the_cli_parser_does_not_import_numpy_or_the_planner():
+    """Every command a user types builds the whole parser first (``morphoarms --help``, a
+    mistyped option): numpy and the gait planner are about half its start-up, and no
+    parser needs them."""
+    code = ("import sys\n"
+            "from morphoarms_ros.cli import build_parser\n"
+            "build_parser()\n"
+            "from morphoarms_ros.gait import GAIT_TYPES\n"
+            "assert GAIT_TYPES, 'the lazy gait package gave no gait types'\n"
+            "print(sorted(m for m in sys.modules if m.split('.')[0] == 'numpy'\n"
+            "             or m in ('morphoarms_ros.gait.engine', 'morphoarms_ros.gait.trajectory'))[:3])\n")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                            timeout=120)
+    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
+    assert result.stdout.strip().splitlines()[-1] == "[]"

@@ -93,6 +93,20 @@ def test_decoder_refuses_a_goal_whose_mask_disagrees_with_its_length():
     assert decoder.counts.bytes_discarded == len(frame)
 
 
+def test_the_decoder_knows_every_length_a_frame_can_have_and_no_other():
+    masked = {length for cmd, length in ticks._PLAUSIBLE if cmd == ticks.GOAL}
+    assert masked == set(range(2, 2 + 2 * ticks.SERVOS + 1, 2))
+    assert {length for cmd, length in ticks._PLAUSIBLE if cmd == ticks.SPEEDS} == masked
+    for cmd, length in ((ticks.HEARTBEAT, 0), (ticks.REBOOT, 0), (ticks.TORQUE, 1),
+                        (ticks.WATCHDOG, 4), (ticks.STATUS, ticks.STATUS_LENGTH)):
+        assert {n for c, n in ticks._PLAUSIBLE if c == cmd} == {length}
+    known = {ticks.GOAL, ticks.SPEEDS, ticks.HEARTBEAT, ticks.REBOOT, ticks.TORQUE,
+             ticks.WATCHDOG, ticks.STATUS}
+    assert {cmd for cmd, _ in ticks._PLAUSIBLE} == known
+    every_servo = ticks.encode_goal({servo: 512 for servo in range(1, ticks.SERVOS + 1)}, 3)
+    assert ticks.Decoder().feed(every_servo)[0].cmd == ticks.GOAL
+
+
 def test_encoder_refuses_bad_values():
     with pytest.raises(ValueError):
         ticks.encode_goal({17: 0}, 0)

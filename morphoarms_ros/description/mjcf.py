@@ -13,8 +13,8 @@ import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 
+from firmware_bridge.joints import MANIPULATOR_LIMB
 from morphoarms_ros.description.model import FINGERS_MEET_RAD, Link, RobotModel, Shape
-from morphoarms_ros.gait.primitives import MANIPULATOR_LIMB
 
 #: The physics time step (s): the largest at which a step's displacement, a turn and the
 #: torques change by less than 2 % when it is halved (docs/twin.md, "Speed and time step";

@@ -1,9 +1,28 @@
 """The gait engine (pure, no rclpy): primitives, their joint trajectories, the state
-machine. See :class:`GaitEngine` for the API gait_node and the session replay share."""
-from morphoarms_ros.gait.config import GAIT_DEFAULTS, GAIT_PARAMETERS, GAIT_TYPES, GaitConfig
-from morphoarms_ros.gait.engine import (VALID_COMMANDS, CommandResult, EngineStatus, GaitEngine,
-                                        PrimitiveEvent, start_pose)
-from morphoarms_ros.gait.trajectory import PlanError, Trajectory
+machine. See :class:`GaitEngine` for the API gait_node and the session replay share.
 
-__all__ = ["GAIT_DEFAULTS", "GAIT_PARAMETERS", "GAIT_TYPES", "GaitConfig", "VALID_COMMANDS", "CommandResult",
-           "EngineStatus", "GaitEngine", "PrimitiveEvent", "start_pose", "PlanError", "Trajectory"]
+The names below load on first use, so a module that needs only the gait's configuration
+(``morphoarms_ros.gait.config``: the CLI's parsers) does not import numpy and the planner."""
+from importlib import import_module
+
+_HOMES = {
+    "GAIT_DEFAULTS": "config", "GAIT_PARAMETERS": "config", "GAIT_TYPES": "config",
+    "GaitConfig": "config",
+    "VALID_COMMANDS": "engine", "CommandResult": "engine", "EngineStatus": "engine",
+    "GaitEngine": "engine", "PrimitiveEvent": "engine", "start_pose": "engine",
+    "PlanError": "trajectory", "Trajectory": "trajectory",
+}
+__all__ = list(_HOMES)
+
+
+def __getattr__(name: str):
+    home = _HOMES.get(name)
+    if home is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(import_module(f"{__name__}.{home}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

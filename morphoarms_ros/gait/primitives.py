@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from typing import Mapping
 
-from firmware_bridge.joints import LIMBS, STANCE
+from firmware_bridge.joints import LIMBS, MANIPULATOR_LIMB, STANCE
 from morphoarms_ros.gait.builder import (OPPOSITE_LIMB, STEP_LEADING_LIMB, Builder,
                                          compensation, j, limb_goals, toward)
 from morphoarms_ros.gait.config import GaitConfig
@@ -23,8 +23,6 @@ __all__ = ["STEP_LEADING_LIMB", "OPPOSITE_LIMB", "MANIPULATOR_LIMB", "ARM_DIRECT
            "compensation", "plan_step", "plan_rotation", "plan_to_stance", "manipulation_pose",
            "plan_to_manipulation", "plan_to_locomotion", "plan_arm", "plan_gripper"]
 
-#: The limb that becomes the manipulator.
-MANIPULATOR_LIMB = "front"
 ARM_DIRECTIONS = {"arm_forward": (1, 0, 0), "arm_backward": (-1, 0, 0), "arm_left": (0, 1, 0),
                   "arm_right": (0, -1, 0), "arm_up": (0, 0, 1), "arm_down": (0, 0, -1)}
 
