@@ -313,3 +313,44 @@ def test_a_chunk_cut_short_is_a_clear_error_on_the_fast_path(tmp_path):
     with pytest.raises(BagError, match="cannot read bag .*runs past its end"):
         with SessionBag(bag_path) as bag:
             list(bag.messages())
+
+
+def test_a_topic_added_while_another_thread_writes_leaves_a_whole_bag(tmp_path):
+    """The recorder of a realtime replay writes from the executor's thread while the
+    driver's thread adds the topics it discovers: the writer takes one at a time, and the
+    bag reads back whole with the mcap library (no record cut into another)."""
+    import glob
+    import threading
+
+    from mcap.reader import make_reader
+
+    from morphoarms_ros.session.session_topics import POSE
+
+    writer = BagWriter(tmp_path / "bag", "mcap")
+    writer.add_topic("/writing", POSE, [default_qos()])
+    raw = bytes(range(64)) * 4
+    done = threading.Event()
+    written = [0]
+
+    def write_steadily():
+        while not done.is_set():
+            writer.write("/writing", written[0], raw)
+            written[0] += 1
+
+    thread = threading.Thread(target=write_steadily)
+    thread.start()
+    try:
+        for index in range(200):
+            writer.add_topic(f"/added_{index}", POSE, [default_qos()])
+            writer.write(f"/added_{index}", written[0], raw)
+    finally:
+        done.set()
+        thread.join()
+    writer.close()
+    [path] = glob.glob(str(tmp_path / "bag" / "*.mcap"))
+    counts: dict[str, int] = {}
+    with open(path, "rb") as stream:
+        for _, channel, _ in make_reader(stream).iter_messages():
+            counts[channel.topic] = counts.get(channel.topic, 0) + 1
+    assert counts.pop("/writing") == written[0]
+    assert counts == {f"/added_{index}": 1 for index in range(200)}

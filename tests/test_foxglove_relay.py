@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import struct
 import subprocess
+import time
 
 import pytest
 import rclpy
@@ -50,9 +51,13 @@ class Viewer:
 
     def message(self, sub_id: int, kind, accept=lambda m: True, timeout: float = 30.0):
         """The next message of a subscription that ``accept`` takes, deserialized
-        (TimeoutError when none comes within ``timeout``)."""
+        (TimeoutError when none comes within ``timeout``, whatever else comes)."""
+        deadline = time.monotonic() + timeout
         while True:
-            frame = self.ws.recv(timeout=timeout)
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                raise TimeoutError(f"no accepted message on subscription {sub_id} in {timeout} s")
+            frame = self.ws.recv(timeout=remaining)
             if isinstance(frame, bytes) and frame[0] == 0x01:
                 got, _ = struct.unpack_from("<IQ", frame, 1)
                 if got == sub_id:

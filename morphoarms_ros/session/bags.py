@@ -14,6 +14,7 @@ import contextlib
 import heapq
 import struct
 import sys
+import threading
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
@@ -519,7 +520,9 @@ class BagWriter:
     """Writes a rosbag2 bag (metadata v9) with our types' definitions stored.
 
     ``add_topic(name, msgtype, qos)`` then ``write(name, log_time_ns, raw_cdr)``, or
-    ``write_message(name, log_time_ns, msg)`` for a rosbags message object.
+    ``write_message(name, log_time_ns, msg)`` for a rosbags message object. Any thread may
+    call them: they take turns (a topic added while another thread writes would otherwise
+    cut one record into another, and the bag would not read back).
     """
 
     path: Path
@@ -530,6 +533,7 @@ class BagWriter:
     _failed: str = ""
     written: int = 0
     _flushed_at: float = 0.0
+    _lock: Any = field(default_factory=threading.RLock, repr=False, compare=False)
 
     def __post_init__(self):
         from rosbags.rosbag2 import StoragePlugin, Writer
@@ -556,13 +560,16 @@ class BagWriter:
         self.close()
 
     def add_topic(self, topic: str, msgtype: str, qos: Sequence[Any] = ()) -> None:
-        if topic in self._connections:
-            return
-        store = session_typestore()
-        if msgtype not in store.fielddefs:
-            raise BagError(f"{topic}: type {msgtype} is unknown to the session typestore")
-        self._connections[topic] = self._writer.add_connection(
-            topic, msgtype, typestore=store, offered_qos_profiles=list(qos))
+        with self._lock:
+            if topic in self._connections:
+                return
+            store = session_typestore()
+            if msgtype not in store.fielddefs:
+                raise BagError(f"{topic}: type {msgtype} is unknown to the session typestore")
+            if self._writer is None:
+                raise BagError(f"the bag {self.path} is closed; nothing more can be added")
+            self._connections[topic] = self._writer.add_connection(
+                topic, msgtype, typestore=store, offered_qos_profiles=list(qos))
 
     def has_topic(self, topic: str) -> bool:
         return topic in self._connections
@@ -570,20 +577,21 @@ class BagWriter:
     def write(self, topic: str, log_time_ns: int, raw: bytes) -> None:
         """Write one message; a failed write (a full disk) raises BagError at once, in one
         sentence, and the bag is then closed as cut short."""
-        if self._writer is None:
-            raise BagError(f"the bag {self.path} is closed; nothing more can be written")
-        try:
-            self._writer.write(self._connections[topic], int(log_time_ns), raw)
-            self._flush_now_and_then()
-        except OSError as exc:
-            from morphoarms_ros.outputs import why_not_written
+        with self._lock:
+            if self._writer is None:
+                raise BagError(f"the bag {self.path} is closed; nothing more can be written")
+            try:
+                self._writer.write(self._connections[topic], int(log_time_ns), raw)
+                self._flush_now_and_then()
+            except OSError as exc:
+                from morphoarms_ros.outputs import why_not_written
 
-            self._failed = why_not_written(exc)
-            self.close()
-            raise BagError(f"cannot write to the bag {self.path} ({self._failed}); the "
-                           f"recording stopped after {self.written} messages and the bag "
-                           "is marked as cut short") from None
-        self.written += 1
+                self._failed = why_not_written(exc)
+                self.close()
+                raise BagError(f"cannot write to the bag {self.path} ({self._failed}); the "
+                               f"recording stopped after {self.written} messages and the bag "
+                               "is marked as cut short") from None
+            self.written += 1
 
     #: At most this long (wall time) between flushes to the file: a full disk is noticed
     #: within a second, and a killed recorder loses at most that much.
@@ -615,6 +623,10 @@ class BagWriter:
         custom_data, when ``cut_short`` gives a reason, when a write failed, or when an
         exception is on its way through the caller (close in a ``finally`` while a Ctrl-C or
         an error ends the recording early)."""
+        with self._lock:
+            self._close(cut_short)
+
+    def _close(self, cut_short: str | None) -> None:
         if self._writer is None:
             return
         writer, self._writer = self._writer, None

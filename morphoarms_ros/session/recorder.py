@@ -14,7 +14,7 @@ from typing import Sequence
 from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
 
-from morphoarms_ros.session.bags import BagWriter
+from morphoarms_ros.session.bags import BagError, BagWriter
 from morphoarms_ros.session.session_topics import SESSION_TYPES, ros_message_class
 
 DISCOVERY_PERIOD = 0.2
@@ -79,9 +79,15 @@ class SessionRecorder(Node):
             self.get_logger().info(f"subscribed to {topic} [{msgtype}]")
 
     def _write(self, topic: str, raw: bytes) -> None:
-        if self.writer is None:
+        writer = self.writer
+        if writer is None:
             return
-        self.writer.write(topic, self.get_clock().now().nanoseconds, bytes(raw))
+        try:
+            writer.write(topic, self.get_clock().now().nanoseconds, bytes(raw))
+        except BagError:
+            if self.writer is None:  # closed by another thread meanwhile: the recording ended
+                return
+            raise
         self.counts[topic] += 1
 
     def recorded(self) -> int:
