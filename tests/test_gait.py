@@ -508,3 +508,43 @@ def test_the_core_modules_do_not_import_rclpy():
     code = ("import sys, morphoarms_ros.gait, morphoarms_ros.kinematics, morphoarms_ros.body_sim, "
             "morphoarms_ros.commands.gait; sys.exit('rclpy' in sys.modules)")
     assert subprocess.run([sys.executable, "-c", code]).returncode == 0
+
+
+# -- the loop's publish policy: a command's first goal goes out at once ------------------
+def _loop_at_a_tick():
+    from morphoarms_ros.gait.engine import GaitLoop
+
+    loop = GaitLoop(GaitConfig())
+    loop.start(0.0)
+    for k in range(1, 6):
+        loop.tick(k * 0.02)
+    return loop
+
+
+def test_an_accepted_command_sends_the_next_ticks_goals_at_once_and_that_tick_sends_none():
+    loop = _loop_at_a_tick()
+    t_command, next_tick = 0.107, 0.12
+    result, outputs = loop.command("step_forward", t_command, next_tick)
+    assert result.accepted
+    assert outputs.planned_for == next_tick
+    plan = GaitEngine(GaitConfig())
+    plan.command("step_forward", t_command)
+    assert outputs.joints == plan.sample(next_tick)
+    assert outputs.joints != stance_pose(GaitConfig()["gripper.closed"])  # it moves
+    # the engine's time did not run ahead: a command later in the same period is judged
+    # as busy, not as time going backwards
+    assert loop.command("rotate_left", 0.115)[0].reason == "busy"
+    assert loop.tick(next_tick).joints is None  # already sent
+    following = loop.tick(next_tick + 0.02)
+    assert following.planned_for == next_tick + 0.02
+    assert following.joints == plan.sample(next_tick + 0.02)
+
+
+def test_a_command_without_the_next_tick_or_rejected_waits_for_the_tick():
+    loop = _loop_at_a_tick()
+    result, outputs = loop.command("step_forward", 0.107)
+    assert result.accepted and outputs.joints is None
+    assert loop.tick(0.12).joints is not None
+    busy, outputs = loop.command("step_left", 0.13, 0.14)
+    assert not busy.accepted and outputs.joints is None
+    assert loop.tick(0.14).joints is not None
