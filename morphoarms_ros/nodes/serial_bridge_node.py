@@ -67,6 +67,9 @@ class SerialBridgeNode(Node):
         self._last_error = ""
 
         self._joint_states = self.create_publisher(JointState, topics.JOINT_STATES, 10)
+        # Refilled for each publish (publish serialises it at once; one thread publishes:
+        # the I/O thread on a real clock, the executor's on sim time).
+        self._joint_state_msg = JointState()
         self._status = self.create_publisher(BridgeStatus, topics.BRIDGE_STATUS, 10)
         self._diagnostics = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
         self.create_subscription(JointState, topics.JOINT_COMMANDS, self._on_joint_command, 10)
@@ -182,9 +185,12 @@ class SerialBridgeNode(Node):
             self._published_version = version
             reading = self.core.joint_reading()
         values = joint_state_values(reading)  # REP 103: rad, rad/s, N m
-        msg = JointState(name=list(values.names), position=list(values.position),
-                         velocity=list(values.velocity), effort=list(values.effort))
-        msg.header.stamp = self.get_clock().now().to_msg()
+        msg = self._joint_state_msg
+        if msg.name != list(values.names):
+            msg.name = list(values.names)
+        msg.position, msg.velocity, msg.effort = values.position, values.velocity, values.effort
+        stamp = msg.header.stamp
+        stamp.sec, stamp.nanosec = divmod(self.get_clock().now().nanoseconds, 1_000_000_000)
         self._joint_states.publish(msg)
 
     def _set_state(self, state: int) -> None:
