@@ -163,14 +163,6 @@ class GaitEngine:
             return dict(self._pose)
         return self._active.trajectory.sample(t - self._active.t_start)
 
-    def planned(self, t: float) -> dict[str, float]:
-        """The running primitive's plan at ``t`` (its final pose past its end; the resting
-        pose when idle) without moving the engine's time on: ``t`` may be ahead of it."""
-        active = self._active
-        if active is None:
-            return dict(self._pose)
-        return active.trajectory.sample(min(t, active.t_end) - active.t_start)
-
     def status(self, t: float) -> EngineStatus:
         self._advance(t)
         active = self._active
@@ -318,9 +310,6 @@ class GaitOutputs:
     body: BodyPose | None = None
     status: EngineStatus | None = None
     events: tuple[PrimitiveEvent, ...] = ()
-    #: The time the joint goals are the plan for, their stamp: when they are published,
-    #: or the next tick's time when a command sends that tick's goals early.
-    planned_for: float | None = None
 
 
 class GaitLoop:
@@ -331,10 +320,7 @@ class GaitLoop:
 
     Policy: joint goals every tick while a primitive runs and on the tick after it ended
     (its final pose), otherwise at ``idle_publish_rate`` (once on becoming idle if 0);
-    the status whenever it changed, and at ``status_rate``. An accepted command given the
-    time of the next tick sends that tick's goals at once, and that tick sends none: the
-    first goal of a command does not wait up to a period for the timer, and every goal
-    is still the plan at a tick's time."""
+    the status whenever it changed, and at ``status_rate``."""
 
     def __init__(self, config: GaitConfig, mode: Mode = Mode.LOCOMOTION,
                  pose: Mapping[str, float] | None = None):
@@ -345,8 +331,6 @@ class GaitLoop:
         self._was_busy = False
         self._last_joint_publish = float("-inf")
         self._last_status_key = None
-        #: The tick whose goals a command already sent (see the class docstring).
-        self._sent_ahead: float | None = None
 
     def restart(self, t: float) -> None:
         """Start a new engine from the current pose (ROS time went back while idle)."""
@@ -363,31 +347,15 @@ class GaitLoop:
         publish = busy or self._was_busy or (
             idle_rate > 0 and t - self._last_joint_publish >= 1.0 / idle_rate)
         self._was_busy = busy
-        if self._sent_ahead is not None:
-            if t <= self._sent_ahead:  # a command sent this tick's goals already
-                publish = False
-            self._sent_ahead = None
         return self._outputs(t, publish)
 
-    def command(self, word: str, t: float,
-                next_tick: float | None = None) -> tuple[CommandResult, GaitOutputs]:
-        """Hand ``word`` to the engine at ``t``. With ``next_tick`` (the control timer's
-        next time, after ``t``), an accepted command publishes that tick's goals now."""
-        return self._commanded(self.engine.command(word, t), t, next_tick)
+    def command(self, word: str, t: float) -> tuple[CommandResult, GaitOutputs]:
+        result = self.engine.command(word, t)
+        return result, self._outputs(t, publish=False)
 
-    def set_mode(self, mode: Mode, t: float,
-                 next_tick: float | None = None) -> tuple[CommandResult, GaitOutputs]:
-        return self._commanded(self.engine.set_mode(mode, t), t, next_tick)
-
-    def _commanded(self, result: CommandResult, t: float,
-                   next_tick: float | None) -> tuple[CommandResult, GaitOutputs]:
-        if not (result.accepted and next_tick is not None and next_tick > t
-                and self.engine.busy(t)):
-            return result, self._outputs(t, publish=False)
-        outputs = self._outputs(t, publish=True, at=next_tick)
-        self._sent_ahead = next_tick
-        self._was_busy = True  # the tick after the primitive still sends its final pose
-        return result, outputs
+    def set_mode(self, mode: Mode, t: float) -> tuple[CommandResult, GaitOutputs]:
+        result = self.engine.set_mode(mode, t)
+        return result, self._outputs(t, publish=False)
 
     def stop(self, t: float) -> tuple[CommandResult, GaitOutputs]:
         """Stop and publish the held pose at once (the bridge sends it on the next write)."""
@@ -400,20 +368,18 @@ class GaitLoop:
         self._last_status_key = status_key(status)
         return status
 
-    def _outputs(self, t: float, publish: bool, at: float | None = None) -> GaitOutputs:
-        """What to publish at ``t``; the joint goals are the plan at ``at`` (default ``t``)."""
-        joints = body = planned_for = None
+    def _outputs(self, t: float, publish: bool) -> GaitOutputs:
+        joints = body = None
         if publish:
-            planned_for = t if at is None else at
-            joints = self.engine.sample(t) if at is None else self.engine.planned(at)
-            body = self.body.update(joints, planned_for)
+            joints = self.engine.sample(t)
+            body = self.body.update(joints, t)
             self._last_joint_publish = t
         status = self.engine.status(t)
         key = status_key(status)
         changed = key != self._last_status_key
         self._last_status_key = key
         return GaitOutputs(joints, body, status if changed else None,
-                           tuple(self.engine.pop_events()), planned_for)
+                           tuple(self.engine.pop_events()))
 
 
 def status_key(status: EngineStatus) -> tuple:

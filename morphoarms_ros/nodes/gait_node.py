@@ -76,7 +76,7 @@ class GaitNode(Node):
                                     goal_callback=lambda goal: GoalResponse.ACCEPT,
                                     cancel_callback=self._on_cancel)
         on_parameters_changed(self, self._apply)
-        self._control_timer = self.create_timer(self.loop.control_period, self._tick)
+        self.create_timer(self.loop.control_period, self._tick)
         self.create_timer(self.loop.status_period, self._periodic_status)
         self._publish(self._now(), self.loop.start(self._now()))
         self.get_logger().info(
@@ -88,13 +88,6 @@ class GaitNode(Node):
     # -- time -------------------------------------------------------------------------
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
-
-    def _next_tick(self) -> float | None:
-        """When the control timer fires next (s on this node's clock), None if it cannot say."""
-        until = self._control_timer.time_until_next_call()
-        if until is None:
-            return None
-        return (self.get_clock().now().nanoseconds + until) * 1e-9
 
     @staticmethod
     def _stamp(t: float) -> TimeMsg:
@@ -122,7 +115,7 @@ class GaitNode(Node):
     def _run(self, word: str, source: str, goal_handle=None):
         """Hand ``word`` to the engine; an accepted Execute goal waits on the returned future."""
         t = self._now()
-        result, outputs = self.loop.command(word, t, self._next_tick())
+        result, outputs = self.loop.command(word, t)
         future = None
         if result.accepted:
             self.get_logger().info(f"{source}: {word} accepted, runs until {result.t_end:.2f} s")
@@ -140,7 +133,7 @@ class GaitNode(Node):
             response.success = False
             response.message = f"unknown mode {request.mode}"
         else:
-            result, outputs = self.loop.set_mode(Mode(request.mode), t, self._next_tick())
+            result, outputs = self.loop.set_mode(Mode(request.mode), t)
             response.success = result.accepted
             response.message = result.reason or f"switching to {Mode(request.mode).label} mode"
             if not result.accepted:
@@ -222,7 +215,7 @@ class GaitNode(Node):
     def _publish(self, t: float, outputs: GaitOutputs) -> None:
         """Publish what the loop decided; resolve finished action goals; feedback."""
         if outputs.joints is not None:
-            self._publish_joints(outputs.planned_for, outputs.joints, outputs.body)
+            self._publish_joints(t, outputs.joints, outputs.body)
         for event in outputs.events:
             if event.kind == "started":
                 active = self.engine.active_trajectory()

@@ -293,26 +293,24 @@ class CoreRecorder:
             commands_rejected=status.commands_rejected)
         self.writer.write_message(topics.GAIT_STATUS, self._ns(t), msg)
 
-    def joints(self, t: float, joints: Mapping[str, float], pose, stamp: float) -> None:
-        """/joint_commands and /body_pose published at ``t``, stamped ``stamp`` (the time
-        the goals are the plan for)."""
+    def joints(self, t: float, joints: Mapping[str, float], pose) -> None:
         import numpy as np
 
         T = self.T
         msg = T["sensor_msgs/msg/JointState"](
-            header=self._header(stamp), name=list(JOINT_NAMES),
+            header=self._header(t), name=list(JOINT_NAMES),
             position=np.array([joints[n] for n in JOINT_NAMES], dtype=np.float64),
             velocity=np.array([], dtype=np.float64), effort=np.array([], dtype=np.float64))
         self.writer.write_message(topics.JOINT_COMMANDS, self._ns(t), msg)
         body = T["geometry_msgs/msg/PoseStamped"](
-            header=self._header(stamp, "odom"), pose=T["geometry_msgs/msg/Pose"](
+            header=self._header(t, "odom"), pose=T["geometry_msgs/msg/Pose"](
                 position=T["geometry_msgs/msg/Point"](x=pose.x, y=pose.y, z=pose.z),
                 orientation=T["geometry_msgs/msg/Quaternion"](
                     x=0.0, y=0.0, z=math.sin(pose.yaw / 2), w=math.cos(pose.yaw / 2))))
         self.writer.write_message(topics.BODY_POSE, self._ns(t), body)
         q = body.pose.orientation
-        self.robot.body(self._ns(t), self._ns(stamp), "odom", "base_link",
-                        (pose.x, pose.y, pose.z), (q.x, q.y, q.z, q.w))
+        self.robot.body(self._ns(t), self._ns(t), "odom", "base_link", (pose.x, pose.y, pose.z),
+                        (q.x, q.y, q.z, q.w))
 
     def joint_states(self, t: float, values) -> None:
         """/joint_states as serial_bridge_node publishes it (REP 103 values), and its /tf."""
@@ -536,9 +534,9 @@ class CorePipeline:
     def _deliver_gait(self, t: float, outputs: GaitOutputs) -> None:
         if outputs.joints is not None:
             pose = outputs.body
-            stamp = stamp_seconds_of(outputs.planned_for)
+            stamp = stamp_seconds_of(t)
             if self.recorder is not None:
-                self.recorder.joints(t, outputs.joints, pose, outputs.planned_for)
+                self.recorder.joints(t, outputs.joints, pose)
             if self.trace is not None:
                 self.trace.add_joints(stamp, outputs.joints)
             self.builder.body(stamp, pose.x, pose.y, body_yaw_as_published(pose.yaw))
@@ -560,10 +558,6 @@ class CorePipeline:
                 self.on_command(event)
 
     # -- time -------------------------------------------------------------------------------
-    def next_gait_tick(self) -> float:
-        """When gait_node's control timer fires next (what the node asks its timer)."""
-        return self.grid.next[self._timers.index(self._gait_tick)] * 1e-9
-
     def start(self) -> None:
         """t = 0: gait_node publishes its start pose and status as it comes up."""
         self._deliver_gait(0.0, self.gait.start(0.0))
@@ -591,7 +585,7 @@ class CorePipeline:
             # /gesture_commands carries the pose's stamp
             stamp = (stamp_ns // 10**9 + stamp_ns % 10**9 * 1e-9 if stamp_ns else t)
             self.builder.gesture(stamp, gesture.hand, gesture.command)
-            _, outputs = self.gait.command(gesture.command, t, self.next_gait_tick())
+            _, outputs = self.gait.command(gesture.command, t)
             self._deliver_gait(t, outputs)
 
     def finish(self, end_ns: int) -> None:

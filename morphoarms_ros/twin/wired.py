@@ -147,7 +147,7 @@ class WiredTwin:
         """Issue ``word`` at ``t`` (default: now); returns whether the gait accepted it."""
         self.run_until(self.t if t is None else t)
         t = self.pipeline.t_ns * 1e-9  # the pipeline's own clock (whole nanoseconds)
-        result, outputs = self.pipeline.gait.command(word, t, self.pipeline.next_gait_tick())
+        result, outputs = self.pipeline.gait.command(word, t)
         self.pipeline._deliver_gait(t, outputs)
         if not result.accepted:
             self.rejected.append((t, word, result.reason))
