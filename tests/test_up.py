@@ -612,8 +612,11 @@ def test_up_executor_runs_every_node_on_it_and_the_robot_walks(executor, tmp_pat
             # an action's execute callback awaits the primitive's end: that resumes too
             assert wait_for(lambda: gait and not gait[-1].busy and gait[-1].last_command == "step_forward",
                             timeout=120), out.text()
+            # a goal sent before the client has discovered the server is lost (the CI run
+            # beside two hogs saw it): wait for the server as wait_for_server would
+            assert wait_for(execute.server_is_ready, timeout=60), out.text()
             goal = execute.send_goal_async(Execute.Goal(command="step_left"))
-            assert wait_for(goal.done, timeout=60)
+            assert wait_for(goal.done, timeout=60), out.text()
             result = goal.result().get_result_async()
             assert wait_for(result.done, timeout=120), out.text()
             assert result.result().result.accepted and result.result().result.finished
