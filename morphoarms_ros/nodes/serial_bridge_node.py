@@ -70,6 +70,7 @@ class SerialBridgeNode(Node):
         # Refilled for each publish (publish serialises it at once; one thread publishes:
         # the I/O thread on a real clock, the executor's on sim time).
         self._joint_state_msg = JointState()
+        self._joint_state_names: tuple[str, ...] = ()
         self._status = self.create_publisher(BridgeStatus, topics.BRIDGE_STATUS, 10)
         self._diagnostics = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
         self.create_subscription(JointState, topics.JOINT_COMMANDS, self._on_joint_command, 10)
@@ -186,8 +187,9 @@ class SerialBridgeNode(Node):
             reading = self.core.joint_reading()
         values = joint_state_values(reading)  # REP 103: rad, rad/s, N m
         msg = self._joint_state_msg
-        if msg.name != list(values.names):
+        if values.names != self._joint_state_names:
             msg.name = list(values.names)
+            self._joint_state_names = values.names
         msg.position, msg.velocity, msg.effort = values.position, values.velocity, values.effort
         stamp = msg.header.stamp
         stamp.sec, stamp.nanosec = divmod(self.get_clock().now().nanoseconds, 1_000_000_000)
