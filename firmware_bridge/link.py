@@ -41,6 +41,11 @@ PROFILES = ("morphogear", "ticks")
 #: An unanswered frame is overdue after ``reply_timeout`` and counted missing after this
 #: many reply timeouts (or as soon as a later frame's answer passes it).
 LATE_REPLY_FACTOR = 10
+#: The goal rate limit lets a goal through this much early. Times in seconds are sums of
+#: whole-nanosecond periods made floats: 2.32 - 2.30 is 0.01999999999999957, so without it
+#: a 50 Hz publisher met a 50 Hz limit on sim time is held every other tick, and the
+#: servos get half the goals, each one tick old.
+RATE_SLACK_S = 1e-6
 DEFAULT_PORT = "/dev/serial/by-id/usb-Silicon_Labs_CP2102_USB_to_UART_Bridge_Controller_0001-if00-port0"
 
 
@@ -354,7 +359,7 @@ class BridgeCore:
             frame, cmd = self._commands.popleft()
             self._record(frame, cmd, t)
             out.append(frame)
-        if self._dirty and t - self._last_goal_t >= 1.0 / self.config["write_rate"]:
+        if self._dirty and t - self._last_goal_t >= 1.0 / self.config["write_rate"] - RATE_SLACK_S:
             goal_frames = self._goal_frames()
             if goal_frames:
                 self._last_goal_t = t

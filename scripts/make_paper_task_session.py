@@ -6,7 +6,9 @@ north of the ball. The operator watches the twin (as a person watches the robot)
 gestures one command at a time: turn west, walk until the ball is at arm's length ahead
 (near it, planning whole steps a few moves ahead with the feet clear of ball and box),
 switch to manipulation, open, reach over the ball, lower, close, lift, carry over the
-box, open, switch back and walk back to the start. Every gesture goes through the real pipeline (hand poses -> gesture recogniser ->
+box, open, switch back and walk back to the start. Near the ball it tries each move, and
+the grasp, on a forked copy of itself before it commits (it knows the robot, as a
+practised operator does). Every gesture goes through the real pipeline (hand poses -> gesture recogniser ->
 gait -> bridge -> simulated STM32 -> twin), so replaying the written bag with
 ``--physics`` reproduces the run exactly; the script checks that it does and exits 1
 unless the replay ends with the ball in the box and the robot upright.
@@ -80,6 +82,16 @@ MACRO_REACH_M = 0.3
 HOME_TOLERANCE = 0.2
 #: The operator's reaction: from the end of a primitive to the next gesture's start (s).
 REACTION_S = 0.5
+#: What a word takes, gesture and reaction included, as the twin walks (s): plans are
+#: compared by time, so a rotation (three times a step) is taken only where it pays.
+WORD_SECONDS = {"rotate_left": 11.4, "rotate_right": 11.4}
+STEP_SECONDS = 5.0
+#: A look-ahead that moves the ball more than this (m) is not taken.
+BALL_MOVED_M = 0.005
+
+
+def seconds_of(macro) -> float:
+    return sum(WORD_SECONDS.get(word, STEP_SECONDS) for word in macro)
 
 
 def wrap(angle: float) -> float:
@@ -223,22 +235,24 @@ class Operator:
         return math.hypot(ea, el) + 0.3 * max(abs(wrap(WEST - pose[2])) - HEADING_TOLERANCE, 0.0)
 
     def walk_to_ball(self, ball, max_moves: int = 60) -> bool:
-        """Step until the ball lies in the grasp window, facing west. Steps are whole
-        (about 25 cm on the twin), so near the ball the operator plans up to PLAN_DEPTH
-        moves ahead, plain steps and steps taken 19 deg turned (rotate, step, rotate
-        back: 8 cm along the other axis), breadth first over the poses they lead to (poses
-        within a centimetre and a degree count as one), and takes the first move of the
-        cheapest plan that ends in the window with every foot clear of the ball and the
-        box."""
+        """Step until the ball lies in the grasp window, facing west, at a stand where the
+        grasp works. Steps are whole (about 25 cm on the twin), so near the ball the
+        operator plans up to PLAN_DEPTH moves ahead, plain steps and steps taken 19 deg
+        turned (rotate, step, rotate back: 8 cm along the other axis): the first move is
+        tried on a copy of the robot (:meth:`look_ahead`), the rest planned breadth first
+        from where it really leads (poses within a centimetre and a degree count as one),
+        with every foot clear of the ball and the box."""
         self.face_west()
         for _ in range(max_moves):
             pose = self.pose()
             if self.window_error(pose, ball) == 0.0:
-                return True
+                tried = self.try_on_copy(())
+                if tried is not None and tried[2]:
+                    return True
             if abs(wrap(WEST - pose[2])) > HEADING_TOLERANCE:
                 self.face_west()
                 continue
-            best = self.search(pose, ball) if math.dist(pose[:2], ball) < PLAN_WITHIN_M else None
+            best = self.look_ahead(pose, ball) if math.dist(pose[:2], ball) < PLAN_WITHIN_M else None
             if best is None:  # far, or no plan: set the lattice of whole steps, then close in
                 best = self.far_move(pose, ball)
                 if best is None:
@@ -286,13 +300,15 @@ class Operator:
 
         return math.hypot(residual(ahead, GRASP_AHEAD, along), residual(left, GRASP_LEFT, across))
 
-    def search(self, pose: np.ndarray, ball):
-        """The first macro of the cheapest clear plan (in words) that ends in the grasp
-        window, at most PLAN_DEPTH macros long; None if there is none."""
-        frontier = [(pose, None, 0)]
+    def search(self, pose: np.ndarray, ball, depth_limit: int = PLAN_DEPTH):
+        """(first macro, seconds) of the quickest clear plan that ends in the grasp window,
+        found breadth first over at most ``depth_limit`` macros; None if there is none."""
+        if self.window_error(pose, ball) == 0.0:
+            return (), 0.0
+        frontier = [(pose, None, 0.0)]
         seen = {self._key(pose)}
-        for depth in range(PLAN_DEPTH):
-            reach = (PLAN_DEPTH - depth - 1) * MACRO_REACH_M  # what the moves left can cover
+        for depth in range(depth_limit):
+            reach = (depth_limit - depth - 1) * MACRO_REACH_M  # what the moves left can cover
             found, grown = [], []
             for start, first, cost in frontier:
                 for macro in MACROS:
@@ -304,16 +320,75 @@ class Operator:
                     if key in seen:
                         continue
                     seen.add(key)
-                    entry = (end, first or macro, cost + len(macro))
+                    entry = (end, first or macro, cost + seconds_of(macro))
                     error = self.window_error(end, ball)
                     if error == 0.0:
                         found.append(entry)
                     elif error <= reach:
                         grown.append(entry)
             if found:
-                return min(found, key=lambda e: e[2])[1]
+                _, first, cost = min(found, key=lambda e: e[2])
+                return first, cost
             frontier = grown
         return None
+
+    def look_ahead(self, pose: np.ndarray, ball):
+        """The first macro of the quickest way into the grasp window: each clear macro is
+        tried on a copy of the robot (a forked process: the twin and the pipeline exactly
+        as they are), and the rest of the way is planned from where it really leads. A
+        macro that moves the ball is not taken, nor one that ends in the window at a stand
+        where the grasp, tried on the copy, does not put the ball in the box. None if no
+        way is found."""
+        best = None
+        for macro in MACROS:
+            _, clear = self.plan(pose, [macro])
+            if not clear:
+                continue
+            outcome = self.try_on_copy(macro)
+            if outcome is None:
+                continue
+            end, ball_after, placed = outcome
+            if math.dist(ball_after, ball) > BALL_MOVED_M:
+                continue
+            if placed is not None:  # it ends in the window: the grasp was tried there
+                rest = ((), 0.0) if placed else None
+            else:
+                rest = self.search(end, ball, PLAN_DEPTH - 1)
+            if rest is None:
+                continue
+            cost = seconds_of(macro) + rest[1]
+            if best is None or cost < best[1]:
+                best = (macro, cost)
+        return None if best is None else best[0]
+
+    def try_on_copy(self, macro):
+        """(body pose, ball x y, placed) after ``macro`` on a forked copy of this operator,
+        robot and all; ``placed`` is None unless the copy ended in the grasp window, then
+        whether its grasp put the ball in the box. None if the copy failed."""
+        read, write = os.pipe()
+        pid = os.fork()
+        if pid == 0:  # the copy: move, report, leave without running any clean-up
+            try:
+                os.close(read)
+                self.frame_path = None  # the copy renders nothing
+                for word in macro:
+                    self.move(word)
+                pose, ball = self.pose().tolist(), list(self.twin.ball()[:2])
+                placed = None
+                if self.window_error(self.pose(), np.array(ball)) == 0.0:
+                    self.grasp_and_place(np.array(self.twin.scene.box_xy))
+                    placed = bool(self.twin.ball_in_box())
+                os.write(write, json.dumps([pose, ball, placed]).encode())
+            finally:
+                os._exit(0)
+        os.close(write)
+        with os.fdopen(read, "rb") as reply:
+            data = reply.read()
+        os.waitpid(pid, 0)
+        if not data:
+            return None
+        pose, ball, placed = json.loads(data)
+        return np.array(pose), np.array(ball), placed
 
     @staticmethod
     def _key(pose: np.ndarray) -> tuple[int, int, int]:

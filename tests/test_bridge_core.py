@@ -60,6 +60,31 @@ def test_rate_limit_and_latest_goal_wins():
     assert core.due_frames(0.05) == []  # nothing new: no goal frame, heartbeat not yet due
 
 
+def test_a_goal_per_tick_on_sim_time_is_sent_on_its_tick():
+    """Sim time's ticks are whole nanoseconds made seconds, so two ticks 20 ms apart can
+    differ by 0.0199999...: a 50 Hz publisher meeting the 50 Hz limit must not be held
+    every other tick (the servos would get half the goals, each a tick old)."""
+    core = BridgeCore("ticks", CONFIG)
+    core.startup(0.0)
+    period_ns = 20_000_000
+    start = 100
+    assert any((k + 1) * period_ns * 1e-9 - k * period_ns * 1e-9 < 0.02
+               for k in range(start, start + 100))  # the case this is about occurs here
+    goal = stance_pose()
+    held = 0
+    for k in range(start, start + 100):
+        t = k * period_ns * 1e-9
+        goal = dict(goal, front_shoulder=0.001 * (k - start))
+        core.set_goals(goal, t)
+        frames = [f for f in core.due_frames(t) if f[2] == ticks.GOAL]
+        held += not frames
+    assert held == 0
+    # and the limit still holds: a goal 10 ms after the last one waits
+    t = (start + 100) * period_ns * 1e-9
+    core.set_goals(dict(goal, front_shoulder=0.5), t - 0.01)
+    assert [f for f in core.due_frames(t - 0.01) if f[2] == ticks.GOAL] == []
+
+
 def test_rejected_goal_keeps_nothing():
     core = BridgeCore("morphogear", CONFIG)
     core.set_goals(stance_pose(), 0.0)
