@@ -439,6 +439,20 @@ def test_events_and_progress():
     assert engine.pop_events() == []
 
 
+def test_the_engines_status_key_is_the_key_of_its_status():
+    from morphoarms_ros.gait.engine import status_key
+
+    engine = GaitEngine(CONFIG)
+    t = 0.0
+    for word in ("step_forward", "step_forward", "rotate_left", "cancel_rotation", "switch_mode",
+                 "arm_up", "gripper_open", "nonsense", "switch_mode"):
+        engine.command(word, t)
+        end = t + 12.0
+        while t < end:
+            assert engine.status_key(t) == status_key(engine.status(t)), (word, t)
+            t += 0.05
+
+
 def test_mode_switch_round_trip_and_set_mode():
     engine = GaitEngine(CONFIG)
     assert engine.set_mode(Mode.LOCOMOTION, 0.0).reason == "already in locomotion mode"

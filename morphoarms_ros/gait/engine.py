@@ -178,6 +178,16 @@ class GaitEngine:
                             active.trajectory.duration if active else 0.0,
                             active.trajectory.stretched if active else False)
 
+    def status_key(self, t: float) -> tuple:
+        """``status_key(self.status(t))`` without making the status: what tells one status
+        from the next (all but its time, progress and duration), asked on every tick."""
+        self._advance(t)
+        active = self._active
+        command, accepted, reason = self._last
+        return (self.mode, active is not None, active.trajectory.name if active else "",
+                command, accepted, reason, self._accepted, self._rejected,
+                self.config.gait_type)
+
     def pop_events(self) -> list[PrimitiveEvent]:
         events, self._events = self._events, []
         return events
@@ -374,11 +384,10 @@ class GaitLoop:
             joints = self.engine.sample(t)
             body = self.body.update(joints, t)
             self._last_joint_publish = t
-        status = self.engine.status(t)
-        key = status_key(status)
+        key = self.engine.status_key(t)
         changed = key != self._last_status_key
         self._last_status_key = key
-        return GaitOutputs(joints, body, status if changed else None,
+        return GaitOutputs(joints, body, self.engine.status(t) if changed else None,
                            tuple(self.engine.pop_events()))
 
 
