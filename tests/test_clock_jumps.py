@@ -12,7 +12,8 @@ import pytest
 
 from morphoarms_ros.cli import main as morphoarms
 from morphoarms_ros.session.bags import BagWriter, SessionBag
-from morphoarms_ros.session.clock import ClockJumpError, Span, check_clock, longest, spans
+from morphoarms_ros.session.clock import (ClockJumpError, Span, check_clock, longest,
+                                          no_gap_possible, spans)
 from morphoarms_ros.session.scripted import (SHORT_SESSION, SHORT_SESSION_PARAMS,
                                              write_scripted_session)
 
@@ -52,6 +53,22 @@ def test_spans_split_at_a_gap_and_at_a_step_back():
     assert found == [Span(0, 2, 0, 20), Span(3, 4, 10**12, 10**12 + 5), Span(5, 5, 3, 3)]
     assert longest(found) == Span(0, 2, 0, 20)
     assert spans([]) == []
+
+
+def test_the_chunks_time_ranges_rule_out_a_gap_only_when_they_can(sessions):
+    second = 10**9
+    assert no_gap_possible([(0, second)], max_gap_s=1)
+    assert not no_gap_possible([(0, second + 1)], max_gap_s=1)
+    # consecutive messages may be the first of one chunk and the last of the next
+    assert no_gap_possible([(0, 4 * second), (5 * second, 10 * second)], max_gap_s=10)
+    assert not no_gap_possible([(0, 4 * second), (5 * second, 10 * second + 1)], max_gap_s=10)
+    assert not no_gap_possible([], max_gap_s=1) and not no_gap_possible(None, max_gap_s=1)
+    original, jumped = sessions
+    with SessionBag(jumped) as bag:   # the 1970 messages share a chunk with today's
+        assert not no_gap_possible(bag.chunk_time_ranges(), max_gap_s=300)
+    with SessionBag(original) as bag:
+        assert no_gap_possible(bag.chunk_time_ranges(), max_gap_s=30)
+        assert len(spans(bag.log_times(), max_gap_s=30)) == 1
 
 
 def test_a_jumped_bag_is_refused_at_once_saying_where(sessions, capsys):

@@ -373,6 +373,17 @@ class SessionBag:
         except Exception as exc:
             raise _fail(self.path, exc) from None
 
+    def chunk_time_ranges(self, topics: Iterable[str] | None = None) -> list[tuple[int, int]] | None:
+        """(first, last) log time of each chunk holding messages of ``topics``, in the
+        order :meth:`messages` reads them, for an indexed mcap whose chunks follow each
+        other in time (their index says so without reading them); None for other bags."""
+        if len(self._readers) != 1:
+            return None
+        fast = _IndexedMcap.of(self._readers[0], None if topics is None else set(topics))
+        if fast is None:
+            return None
+        return [(chunk.message_start_time, chunk.message_end_time) for chunk in fast.chunks]
+
     def can_decode(self, msgtype: str) -> bool:
         return self._types.get(msgtype, "x") == ""
 

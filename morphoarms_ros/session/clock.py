@@ -10,8 +10,9 @@ for the longest consistent span (``--longest-span``), which is then the only par
 replayed or measured.
 
 The check is cheap where it cannot matter: a bag whose whole duration is under the limit
-cannot hold such a gap, and only a longer one is scanned (log times only, nothing is
-decoded).
+cannot hold such a gap, nor can an indexed mcap whose chunks, two consecutive ones
+together, each span less (:func:`no_gap_possible`); only other bags are scanned (log
+times only, nothing is decoded).
 """
 from __future__ import annotations
 
@@ -67,6 +68,19 @@ def spans(log_times_ns: Iterable[int], max_gap_s: float = MAX_GAP_S) -> list[Spa
     return out
 
 
+def no_gap_possible(chunks: list[tuple[int, int]] | None, max_gap_s: float = MAX_GAP_S) -> bool:
+    """Whether the (first, last) log times of a bag's chunks, in reading order and each
+    after the one before, rule out a gap over ``max_gap_s`` between consecutive messages:
+    two consecutive messages lie in one chunk or in two consecutive ones, so they are at
+    most one chunk's span, or two consecutive chunks' span together, apart."""
+    if not chunks:
+        return False
+    limit = int(max_gap_s * 1e9)
+    if len(chunks) == 1:
+        return chunks[0][1] - chunks[0][0] <= limit
+    return all(second[1] - first[0] <= limit for first, second in zip(chunks, chunks[1:]))
+
+
 def longest(found: list[Span]) -> Span:
     """The span with the longest duration (then the most messages, then the first)."""
     return max(found, key=lambda s: (s.end_ns - s.start_ns, s.count, -s.first))
@@ -93,6 +107,8 @@ def check_clock(bag: SessionBag, topics: Iterable[str] | None = None,
     info = bag.info
     assert info is not None
     if info.end_ns - info.start_ns <= max_gap_s * 1e9:
+        return None
+    if no_gap_possible(bag.chunk_time_ranges(topics), max_gap_s):
         return None
     found = spans(bag.log_times(topics), max_gap_s)
     if len(found) <= 1:
