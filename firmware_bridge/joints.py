@@ -111,9 +111,15 @@ class JointLimits:
                 joint, f"goal {angle:.6f} rad is outside the limits [{lo:.6f}, {hi:.6f}]")
 
     def check_all(self, goals: Mapping[str, float]) -> None:
-        """Check every goal; the first bad one raises (nothing is clamped)."""
+        """Check every goal; the first bad one raises (nothing is clamped). A float within
+        its joint's bounds passes here (it is finite); any other goal is left to
+        :meth:`check`, which says what is wrong with it (or accepts an int)."""
+        bounds = self._bounds
         for joint, angle in goals.items():
-            self.check(joint, angle)
+            joint_bounds = bounds.get(joint)
+            if (joint_bounds is None or type(angle) is not float
+                    or not joint_bounds[0] <= angle <= joint_bounds[1]):
+                self.check(joint, angle)
 
     def within(self, joint: str, angle: float) -> bool:
         try:

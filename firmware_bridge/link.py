@@ -324,8 +324,7 @@ class BridgeCore:
             return {}
         self.limits.check_all(fresh)
         if self.profile == "morphogear":
-            convert = self.config.morphogear.servo_value_within_limits
-            return {name: convert(name, angle) for name, angle in fresh.items()}
+            return self.config.morphogear.servo_values_within_limits(fresh)
         joints = self.config.ticks.joints
         return {name: joints[name].to_ticks(angle) for name, angle in fresh.items()}
 
@@ -452,7 +451,8 @@ class BridgeCore:
         return seq
 
     def _goal_frames(self) -> list[tuple[bytes, int, dict[str, float]]]:
-        changed = {n: a for n, a in self._goals.items() if self._sent_goals.get(n) != a}
+        sent = self._sent_goals
+        changed = {n: a for n, a in self._goals.items() if sent.get(n) != a}
         self._dirty = False
         if not changed:
             return []
@@ -482,7 +482,7 @@ class BridgeCore:
                 self._record(frame, ticks.HEARTBEAT, t)
                 return [frame]
             return []
-        period = self.config["morphogear.torque_poll_period"]
+        period = self.config.params["morphogear.torque_poll_period"]
         if period > 0 and t - self._last_poll_t >= period:
             self._last_poll_t = t
             frame = morphogear.encode_frame(morphogear.READ_TORQUES)
@@ -505,11 +505,13 @@ class BridgeCore:
     def _expire(self, t: float) -> None:
         # An overdue frame may still be answered (a loaded host reads late), so it is kept
         # for pairing until LATE_REPLY_FACTOR reply timeouts have passed.
-        timeout = LATE_REPLY_FACTOR * self.config["reply_timeout"]
+        timeout = LATE_REPLY_FACTOR * self.config.params["reply_timeout"]
         fifo = self._fifo
         while fifo and t - fifo[0].t > timeout:
             fifo.popleft()
             self.stats.replies_missing += 1
+        if not self._outstanding:  # morphogear pairs through the fifo
+            return
         for seq in [s for s, sent in self._outstanding.items() if t - sent.t > timeout]:
             del self._outstanding[seq]
             self.stats.replies_missing += 1

@@ -154,15 +154,24 @@ class MorphogearCalibration:
     def servo_value_within_limits(self, joint: str, angle: float) -> int:
         """:meth:`servo_value` for a goal already checked against the joint limits (the
         bridge checks a whole message first); LimitError if outside the servo's range."""
-        conversion = self._conversions.get(joint)
-        if conversion is None:
-            split_joint_name(joint)  # ValueError: unknown joint
-            raise ValueError(f"unknown joint {joint!r}")
-        constant, sign, bounds = conversion
-        value = constant + sign * degrees(angle)
-        if not bounds[0] <= value <= bounds[1]:
-            _check_range(joint, value, bounds)
-        return value
+        return self.servo_values_within_limits({joint: angle})[joint]
+
+    def servo_values_within_limits(self, goals: Mapping[str, float]) -> dict[str, int]:
+        """:meth:`servo_value_within_limits` of each goal, in order (the first bad one
+        raises)."""
+        conversions = self._conversions
+        values = {}
+        for joint, angle in goals.items():
+            conversion = conversions.get(joint)
+            if conversion is None:
+                split_joint_name(joint)  # ValueError: unknown joint
+                raise ValueError(f"unknown joint {joint!r}")
+            constant, sign, bounds = conversion
+            value = constant + sign * degrees(angle)
+            if not bounds[0] <= value <= bounds[1]:
+                _check_range(joint, value, bounds)
+            values[joint] = value
+        return values
 
     def _values(self, joints: Sequence[str], goals: Mapping[str, float], limits: JointLimits,
                 frame: str) -> list[int]:
