@@ -488,6 +488,9 @@ class CorePipeline:
         #: (the executor takes new messages only after the batch of ready timers).
         self._pending: deque[Callable[[], None]] = deque()
         self.t_ns = 0
+        #: Without a trace only the latest /body_pose makes the report (its final pose):
+        #: (time, pose) of the latest, handed to the builder in :meth:`report`.
+        self._latest_body: tuple[float, Any] | None = None
 
     @property
     def engine(self) -> GaitEngine:
@@ -534,15 +537,21 @@ class CorePipeline:
     def _deliver_gait(self, t: float, outputs: GaitOutputs) -> None:
         if outputs.joints is not None:
             pose = outputs.body
-            stamp = stamp_seconds_of(t)
             if self.recorder is not None:
                 self.recorder.joints(t, outputs.joints, pose)
             if self.trace is not None:
+                stamp = stamp_seconds_of(t)
                 self.trace.add_joints(stamp, outputs.joints)
-            self.builder.body(stamp, pose.x, pose.y, body_yaw_as_published(pose.yaw))
+                self._report_body(t, pose)
+            else:
+                self._latest_body = (t, pose)
             self._bridge_goals(outputs.joints, t)
         if outputs.status is not None:
             self._deliver_status(t, outputs.status)
+
+    def _report_body(self, t: float, pose) -> None:
+        """/body_pose as the report's builder reads it (gait_node's stamp and quaternion)."""
+        self.builder.body(stamp_seconds_of(t), pose.x, pose.y, body_yaw_as_published(pose.yaw))
 
     def _deliver_status(self, t: float, status) -> None:
         if self.recorder is not None:
@@ -598,6 +607,9 @@ class CorePipeline:
         self.advance(self.t_ns + int(RUN_ON_S * 1e9))
 
     def report(self, source: str, duration: float) -> SessionReport:
+        if self._latest_body is not None:
+            self._report_body(*self._latest_body)
+            self._latest_body = None
         return self.builder.report(source, "core", duration,
                                    serial_sha256=self._hash.hexdigest(),
                                    frames_sent=self.stm32.counts.received)
