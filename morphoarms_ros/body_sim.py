@@ -63,27 +63,29 @@ class BodySimulator:
         self._anchors: dict[str, tuple[float, float]] = {}
         self.slip: dict[str, float] = {limb: 0.0 for limb in LIMBS}
         self.path_length = 0.0
-        #: Per limb, what forward kinematics needs that does not depend on the angles.
+        #: Per limb, what forward kinematics needs that does not depend on the angles
+        #: (its joints, its direction and where its shoulder is: x, y, z).
         self._limbs = tuple(
             (limb, joint_name(limb, "shoulder"), joint_name(limb, "upper_arm"),
              joint_name(limb, "forearm"), LIMB_DIRECTIONS[limb],
-             shoulder_position(limb, self.geometry))
+             *shoulder_position(limb, self.geometry))
             for limb in LIMBS)
 
-    def _feet(self, joints: Mapping[str, float]) -> dict[str, tuple[float, float, float]]:
-        """kinematics.feet_positions as plain tuples (the same arithmetic, term by term)."""
+    def _feet(self, joints: Mapping[str, float]) -> list[tuple[str, float, float, float]]:
+        """(limb, x, y, z) of each foot in LIMBS order: kinematics.feet_positions as plain
+        tuples (the same arithmetic, term by term)."""
         g = self.geometry
         link, upper_arm, forearm = g.shoulder_link, g.upper_arm, g.forearm
         cos, sin = math.cos, math.sin
-        feet = {}
-        for limb, shoulder_j, upper_j, fore_j, direction, base in self._limbs:
+        feet = []
+        for limb, shoulder_j, upper_j, fore_j, direction, base_x, base_y, base_z in self._limbs:
             upper = joints[upper_j]
             both = upper + joints[fore_j]
             reach = link + upper_arm * cos(upper) + forearm * cos(both)
             height = upper_arm * sin(upper) + forearm * sin(both)
             heading = direction + joints[shoulder_j]
-            feet[limb] = (base.x + reach * cos(heading), base.y + reach * sin(heading),
-                          base.z + height)
+            feet.append((limb, base_x + reach * cos(heading), base_y + reach * sin(heading),
+                         base_z + height))
         return feet
 
     @property
@@ -96,32 +98,29 @@ class BodySimulator:
 
     def update(self, joints: Mapping[str, float], t: float) -> BodyPose:
         feet = self._feet(joints)
-        lowest = min(p[2] for p in feet.values())
+        lowest = min([z for _, _, _, z in feet])
         top = lowest + self.contact_tolerance
-        contact = [limb for limb in LIMBS if feet[limb][2] <= top]
+        contact = [foot for foot in feet if foot[3] <= top]
         previous = self._anchors
-        held = [limb for limb in contact if limb in previous]
-        pose = self.pose
+        held = [foot for foot in contact if foot[0] in previous]
+        before = self.pose
         if held:
-            x, y, yaw = _fit([(feet[l][0], feet[l][1]) for l in held],
-                             [previous[l] for l in held], pose.yaw)
-            pose = BodyPose(x, y, yaw, -lowest, t)
+            x, y, yaw = _fit([(fx, fy) for _, fx, fy, _ in held],
+                             [previous[foot[0]] for foot in held], before.yaw)
         else:
-            pose = BodyPose(pose.x, pose.y, pose.yaw, -lowest, t)
-        self.path_length += math.hypot(pose.x - self.pose.x, pose.y - self.pose.y)
+            x, y, yaw = before.x, before.y, before.yaw
+        self.path_length += math.hypot(x - before.x, y - before.y)
         anchors = {}
-        c, s = math.cos(pose.yaw), math.sin(pose.yaw)
-        px, py = pose.x, pose.y
+        c, s = math.cos(yaw), math.sin(yaw)
         slip = self.slip
-        for limb in contact:
-            fx, fy, _ = feet[limb]
-            where = (px + c * fx - s * fy, py + s * fx + c * fy)  # _to_world
+        for limb, fx, fy, _ in contact:
+            where = (x + c * fx - s * fy, y + s * fx + c * fy)  # _to_world
             old = previous.get(limb)
             if old is not None:
                 slip[limb] += math.hypot(where[0] - old[0], where[1] - old[1])
             anchors[limb] = where
         self._anchors = anchors
-        self.pose = pose
+        self.pose = pose = BodyPose(x, y, yaw, -lowest, t)
         return pose
 
     def feet_world(self, joints: Mapping[str, float]) -> dict[str, tuple[float, float, float]]:
