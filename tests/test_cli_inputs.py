@@ -197,6 +197,18 @@ def subcommand_parsers():
     return found
 
 
+def test_a_command_alone_has_the_parser_it_has_among_them_all():
+    full = subcommand_parsers()
+    for name in [n for n in full if " " not in n]:
+        alone = build_parser(name)
+        assert alone is not None, name
+        [sub] = [a for a in alone._actions if a.__class__.__name__ == "_SubParsersAction"]
+        assert list(sub.choices) == [name]
+        assert sub.choices[name].format_help() == full[name].format_help(), name
+    # no such command (mocap_sim is a module, the command is mocap-sim): the parser of all
+    assert build_parser("bogus") is None and build_parser("mocap_sim") is None
+
+
 def test_help_states_each_default_once_and_every_argument_has_help():
     parsers = subcommand_parsers()
     assert {"gait", "frames encode", "frames decode", "record", "doctor", "replay"} <= set(parsers)
