@@ -129,8 +129,14 @@ def run_replay(args, *, announce_header: str | None = None,
     """Run the replay the arguments describe; returns (result, exit code or None).
     ``explain(event)`` may add a note to a printed command."""
     import math
+    import os
     from pathlib import Path
 
+    if args.mode == "core":
+        # A core replay calls no BLAS routine (numpy plans the curves element by element):
+        # numpy need not start OpenBLAS's thread pool as it loads (about 60 ms of its
+        # import); a value the user set is kept.
+        os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     from morphoarms_ros.session.bags import BagError
     from morphoarms_ros.session.core_replay import (ReplayError, ReplayOptionError, replay_core,
                                                     settings_for_bag)
@@ -154,8 +160,6 @@ def run_replay(args, *, announce_header: str | None = None,
             print("error: --physics applies to --mode core (the twin replaces the kinematic "
                   "body simulator of the cores)", file=sys.stderr)
             return None, 2
-        import os
-
         # A replay renders nothing: MuJoCo need not load its OpenGL back end (a third of
         # its import time); a MUJOCO_GL the user set is kept.
         os.environ.setdefault("MUJOCO_GL", "disable")
