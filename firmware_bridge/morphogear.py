@@ -280,7 +280,7 @@ class Decoder:
         buffer += data
         frames = []
         counts = self.counts
-        while True:
+        while buffer:  # (an empty buffer has nothing to find or discard)
             start = buffer.find(HEADER)
             if start < 0:
                 # Keep a trailing FF: it may be the first byte of the next header.
