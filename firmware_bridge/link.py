@@ -519,7 +519,7 @@ class BridgeCore:
     def _acknowledged(self, sent: _Sent, t: float) -> None:
         self.stats.frames_acknowledged += 1
         self.stats.last_round_trip = t - sent.t
-        if t - sent.t > self.config["reply_timeout"]:
+        if t - sent.t > self.config.params["reply_timeout"]:
             self.stats.replies_late += 1
         self.recent_acks.append((sent.cmd, sent.t, t))
         self._heard_from_firmware(t)
@@ -534,7 +534,8 @@ class BridgeCore:
             return
         # The host of today does not check CMD; we pair with the oldest frame of that
         # command (frames before it count as missing), else with the oldest frame.
-        match = next((i for i, s in enumerate(fifo) if s.cmd == frame.cmd), 0)
+        match = 0 if fifo[0].cmd == frame.cmd else \
+            next((i for i, s in enumerate(fifo) if s.cmd == frame.cmd), 0)
         for _ in range(match):
             fifo.popleft()
             self.stats.replies_missing += 1
