@@ -190,7 +190,7 @@ def to_mjcf(model: RobotModel, scene: Scene | None = None, timestep: float = DEF
         ET.SubElement(ball, "geom", name="ball", type="sphere", size=f"{scene.ball_radius:g}",
                       mass=f"{scene.ball_mass:g}",
                       contype=str(SCENE_BIT), conaffinity=str(ROBOT_BIT | GRIP_BIT | SCENE_BIT),
-                      condim="4",
+                      condim="6",  # rolling resistance: a free tennis ball stops, it does not roll on
                       friction=f"{BALL_FRICTION:g} 0.02 0.002",
                       rgba="0.8 0.9 0.1 1")
         _box(world, scene)
