@@ -115,6 +115,9 @@ class Operator:
         self.log: list[str] = []
         self.frame_path: Path | None = None
         self.frame: str | None = None
+        #: The stand a look-ahead saw the grasp work from (the pipeline and the twin are
+        #: deterministic: the move taken for real ends exactly there).
+        self.verified_stand: np.ndarray | None = None
 
     # -- hands -----------------------------------------------------------------------------
     def _feed(self, t_end: float) -> None:
@@ -246,6 +249,8 @@ class Operator:
         for _ in range(max_moves):
             pose = self.pose()
             if self.window_error(pose, ball) == 0.0:
+                if self.verified_stand is not None and np.array_equal(pose, self.verified_stand):
+                    return True
                 tried = self.try_on_copy(())
                 if tried is not None and tried[2]:
                     return True
@@ -358,8 +363,11 @@ class Operator:
                 continue
             cost = seconds_of(macro) + rest[1]
             if best is None or cost < best[1]:
-                best = (macro, cost)
-        return None if best is None else best[0]
+                best = (macro, cost, end if placed else None)
+        if best is None:
+            return None
+        self.verified_stand = best[2]
+        return best[0]
 
     def try_on_copy(self, macro):
         """(body pose, ball x y, placed) after ``macro`` on a forked copy of this operator,
@@ -476,6 +484,9 @@ def main() -> int:
                         help="render the lifted grasp to this PNG (needs EGL; must not exist)")
     args = parser.parse_args()
     out = Path(args.out)
+    if args.frame and Path(args.frame).exists() and not args.force:
+        print(f"error: {args.frame} exists; pass --force to replace it", file=sys.stderr)
+        return 1
     if out.exists():
         if not args.force or not (out / "outcome.json").exists():
             print(f"error: {out} exists" + ("" if args.force else "; pass --force to replace it")
@@ -484,11 +495,7 @@ def main() -> int:
         shutil.rmtree(out)
     out.mkdir(parents=True)
     op = Operator()
-    if args.frame:
-        if Path(args.frame).exists() and not args.force:
-            print(f"error: {args.frame} exists; pass --force to replace it", file=sys.stderr)
-            return 1
-        op.frame_path = Path(args.frame)
+    op.frame_path = Path(args.frame) if args.frame else None
     outcome = run_task(op)
     print("\n".join(op.log), file=sys.stderr)
     print(json.dumps(outcome), file=sys.stderr)
