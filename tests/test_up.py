@@ -567,6 +567,20 @@ def test_the_nodes_spin_on_the_events_executor_unless_told_otherwise(monkeypatch
                                   "(or leave it unset)")
 
 
+def answered_round_trip(client, goal, attempts: int = 12, timeout: float = 10.0) -> bool:
+    """Send ``goal`` until its response and its result both come back (True), at most
+    ``attempts`` times: a discovery that has matched only the client's side of an action
+    drops the server's answers, and this waits for the other side on what it observes."""
+    for _ in range(attempts):
+        sent = client.send_goal_async(goal)
+        if not wait_for(sent.done, timeout=timeout):
+            continue
+        result = sent.result().get_result_async()
+        if wait_for(result.done, timeout=timeout):
+            return True
+    return False
+
+
 @pytest.mark.ros
 @pytest.mark.parametrize("executor", EXECUTORS)
 def test_up_executor_runs_every_node_on_it_and_the_robot_walks(executor, tmp_path, ros_context):
@@ -615,6 +629,11 @@ def test_up_executor_runs_every_node_on_it_and_the_robot_walks(executor, tmp_pat
             # a goal sent before the client has discovered the server is lost (the CI run
             # beside two hogs saw it): wait for the server as wait_for_server would
             assert wait_for(execute.server_is_ready, timeout=60), out.text()
+            # ... and the server's answers are lost until it has discovered the client
+            # (beside two hogs it accepted a goal whose response never came): make round
+            # trips with a word the gait refuses (it moves nothing) until one comes back
+            assert answered_round_trip(execute, Execute.Goal(command="no_such_command")), \
+                out.text()
             goal = execute.send_goal_async(Execute.Goal(command="step_left"))
             assert wait_for(goal.done, timeout=60), out.text()
             result = goal.result().get_result_async()
