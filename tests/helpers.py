@@ -57,6 +57,21 @@ def spinning(context, *nodes) -> Iterator[object]:
             node.destroy_node()
 
 
+def on_spin_thread(executor, function: Callable, *args, timeout: float = 10.0, **kwargs):
+    """Call ``function(*args, **kwargs)`` on the thread that spins ``executor`` (as
+    :func:`spinning` runs it) and return its value.
+
+    rclpy's ActionClient files a goal's or a result's future only after the request has
+    gone out (ros2/rclpy#1123). Called from the test's own thread, the spinning thread can
+    take the server's answer in between and drop it ("Ignoring unexpected goal response"):
+    the future never completes. On the spinning thread nothing else runs in between.
+    """
+    task = executor.create_task(function, *args, **kwargs)
+    if not wait_for(task.done, timeout=timeout):
+        raise TimeoutError(f"the executor did not run {function.__name__}")
+    return task.result()
+
+
 @contextmanager
 def process(args: list[str], **kwargs) -> Iterator[subprocess.Popen]:
     """Run a process for the block; SIGINT it afterwards, then kill it if it lingers."""

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from helpers import REPO, process, spinning, wait_for
+from helpers import REPO, on_spin_thread, process, spinning, wait_for
 
 pytestmark = pytest.mark.ros
 
@@ -80,7 +80,7 @@ def test_execute_action_across_processes(peer, ros_context):
     node = rclpy.create_node("foundation_action_client", context=ros_context)
     client = ActionClient(node, Execute, "/gait/execute")
     feedback = []
-    with spinning(ros_context, node):
+    with spinning(ros_context, node) as spinner:
         assert client.wait_for_server(timeout_sec=15)
 
         def run(command):
@@ -92,9 +92,9 @@ def test_execute_action_across_processes(peer, ros_context):
                 handle.get_result_async().add_done_callback(
                     lambda f: (outcome.update(result=f.result().result), done.set()))
 
-            client.send_goal_async(Execute.Goal(command=command),
-                                   feedback_callback=lambda fb: feedback.append(fb.feedback)
-                                   ).add_done_callback(on_goal)
+            on_spin_thread(spinner, client.send_goal_async, Execute.Goal(command=command),
+                           feedback_callback=lambda fb: feedback.append(fb.feedback)
+                           ).add_done_callback(on_goal)
             assert done.wait(15), f"no result for {command}"
             return outcome["result"]
 

@@ -567,20 +567,6 @@ def test_the_nodes_spin_on_the_events_executor_unless_told_otherwise(monkeypatch
                                   "(or leave it unset)")
 
 
-def answered_round_trip(client, goal, attempts: int = 12, timeout: float = 10.0) -> bool:
-    """Send ``goal`` until its response and its result both come back (True), at most
-    ``attempts`` times: a discovery that has matched only the client's side of an action
-    drops the server's answers, and this waits for the other side on what it observes."""
-    for _ in range(attempts):
-        sent = client.send_goal_async(goal)
-        if not wait_for(sent.done, timeout=timeout):
-            continue
-        result = sent.result().get_result_async()
-        if wait_for(result.done, timeout=timeout):
-            return True
-    return False
-
-
 @pytest.mark.ros
 @pytest.mark.parametrize("executor", EXECUTORS)
 def test_up_executor_runs_every_node_on_it_and_the_robot_walks(executor, tmp_path, ros_context):
@@ -595,7 +581,7 @@ def test_up_executor_runs_every_node_on_it_and_the_robot_walks(executor, tmp_pat
     from rclpy.action import ActionClient
     from sensor_msgs.msg import JointState
 
-    from helpers import spinning
+    from helpers import on_spin_thread, spinning
     from morphoarms_ros import topics
 
     proc = start_up("--sim", "--executor", executor,
@@ -615,7 +601,7 @@ def test_up_executor_runs_every_node_on_it_and_the_robot_walks(executor, tmp_pat
         for name, pid in up_children(proc.pid).items():
             environ = Path(f"/proc/{pid}/environ").read_bytes().split(b"\0")
             assert f"MORPHOARMS_EXECUTOR={executor}".encode() in environ, name
-        with spinning(ros_context, listener):
+        with spinning(ros_context, listener) as spinner:
             assert wait_for(lambda: command.get_subscription_count() > 0, timeout=60)
             assert wait_for(lambda: bool(status), timeout=60), out.text()
             sent = status[-1].frames_sent
@@ -629,14 +615,10 @@ def test_up_executor_runs_every_node_on_it_and_the_robot_walks(executor, tmp_pat
             # a goal sent before the client has discovered the server is lost (the CI run
             # beside two hogs saw it): wait for the server as wait_for_server would
             assert wait_for(execute.server_is_ready, timeout=60), out.text()
-            # ... and the server's answers are lost until it has discovered the client
-            # (beside two hogs it accepted a goal whose response never came): make round
-            # trips with a word the gait refuses (it moves nothing) until one comes back
-            assert answered_round_trip(execute, Execute.Goal(command="no_such_command")), \
-                out.text()
-            goal = execute.send_goal_async(Execute.Goal(command="step_left"))
+            goal = on_spin_thread(spinner, execute.send_goal_async,
+                                  Execute.Goal(command="step_left"))
             assert wait_for(goal.done, timeout=60), out.text()
-            result = goal.result().get_result_async()
+            result = on_spin_thread(spinner, goal.result().get_result_async)
             assert wait_for(result.done, timeout=120), out.text()
             assert result.result().result.accepted and result.result().result.finished
     finally:
