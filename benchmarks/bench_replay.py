@@ -255,10 +255,10 @@ def _work_done(core) -> object:
     from firmware_bridge.link import BridgeCore
     from firmware_bridge.stm32_sim import Stm32Sim
     from morphoarms_ros.gait.engine import GaitLoop
-    from morphoarms_ros.gestures import GestureStage
+    from morphoarms_ros.gestures import HANDS, GestureStage
 
     if isinstance(core, GestureStage):
-        return [core.recognizer.counters(hand) for hand in ("left", "right")]
+        return [core.recognizer.counters(hand) for hand in HANDS]
     if isinstance(core, GaitLoop):
         return core.body.pose, core.body.path_length, core.body.slip
     if isinstance(core, BridgeCore):
