@@ -166,11 +166,35 @@ def test_buttons_call_the_real_services(robot):
 
 
 def test_a_button_without_its_node_says_so(ros_context):
-    station = _station(ros_context)
+    station = _station(ros_context, service_timeout=0.5)
     try:
         with spinning(ros_context, station):
             status, answer = _post(station.server.url + "api/torque", {"on": False})
-            assert status == 409 and "/bridge/torque is not available" in answer["message"]
+            assert status == 409 and "/bridge/torque is not available after 0.5 s" in answer["message"]
+    finally:
+        station.close()
+
+
+def test_a_button_pressed_before_its_node_is_discovered_waits_for_it(ros_context):
+    """Pressed while the gait node does not exist yet: the press waits (within
+    service_timeout) for the node to come up and be discovered, then gets its answer."""
+    import threading
+
+    station = _station(ros_context, service_timeout=60.0)
+    answers = []
+    try:
+        with spinning(ros_context, station):
+            press = threading.Thread(target=lambda: answers.append(
+                _post(station.server.url + "api/mode", {"mode": "locomotion"})))
+            press.start()
+            assert wait_for(lambda: station.server.actions_run == 1, 60)
+            time.sleep(0.5)  # the press is in flight before the node exists
+            assert not answers
+            gait = GaitNode(context=ros_context)
+            with spinning(ros_context, gait):
+                press.join(120)
+            status, answer = answers[0]
+            assert status == 200 and answer["ok"] and "already in locomotion mode" in answer["message"], answer
     finally:
         station.close()
 
@@ -179,7 +203,7 @@ def test_with_a_token_required_requests_without_it_are_view_only(ros_context, tm
     token_file = tmp_path / "token"
     token_file.write_text(TOKEN)
     token_file.chmod(0o600)
-    station = _station(ros_context, require_token=True, token_file=str(token_file))
+    station = _station(ros_context, require_token=True, token_file=str(token_file), service_timeout=0.5)
     try:
         with spinning(ros_context, station):
             url = station.server.url

@@ -458,8 +458,11 @@ def test_the_twin_holds_the_pose_the_stations_stop_left(tmp_path, ros_context, p
     def post(url, body):
         request = urllib.request.Request(url, data=json.dumps(body).encode(), method="POST",
                                          headers={"Content-Type": "application/json"})
-        with urllib.request.urlopen(request, timeout=30) as response:
-            return json.load(response)
+        try:
+            with urllib.request.urlopen(request, timeout=30) as response:
+                return json.load(response)
+        except urllib.error.HTTPError as refused:
+            return json.load(refused) | {"status": refused.code}
 
     try:
         with spinning(ros_context, probe):
@@ -474,10 +477,11 @@ def test_the_twin_holds_the_pose_the_stations_stop_left(tmp_path, ros_context, p
                             120), out.text()
             with lock:
                 start = dict(latest["goals"][-1])
-            assert post(url + "api/mode", {"mode": "manipulation"})["ok"]
+            answer = post(url + "api/mode", {"mode": "manipulation"})
+            assert answer["ok"], (answer, out.text())
             assert wait_for(lambda: gait().get("progress", 0) > 0.3, 120)
             answer = post(url + "api/stop", {})
-            assert answer["ok"] and "stopped switch_mode" in answer["message"], answer
+            assert answer["ok"] and "stopped switch_mode" in answer["message"], (answer, out.text())
             assert wait_for(lambda: not gait().get("busy"), 60)
             count = counts["goals"]
             assert wait_for(lambda: counts["goals"] >= count + 2, 60)

@@ -42,6 +42,8 @@ from morphoarms_ros.vocabulary import Hand, Mode
 #: The gesture node's parameters the page draws (read back while it runs).
 LIVE_GESTURE_PARAMETERS = ("threshold", "release_ratio", "dominance_ratio", "hold_time", "mirror",
                            "bindings_file")
+#: How often a button waiting for its service to be discovered looks again (s).
+SERVICE_POLL_PERIOD = 0.02
 
 
 def _seconds(stamp) -> float:
@@ -213,14 +215,22 @@ class OperatorStation(Node):
 
     # -- buttons (called from the server's threads) ---------------------------------
     def _call(self, client, request, what: str):
-        if not client.service_is_ready():
-            return None, f"{what}: {client.srv_name} is not available (is its node running?)"
+        """Call a service within service_timeout, its discovery included: a button pressed
+        while the station is still discovering its node (the first seconds after start-up,
+        on a loaded machine) waits for it rather than failing."""
+        timeout = self._params["service_timeout"]
+        deadline = time.monotonic() + timeout
+        while not client.service_is_ready():
+            if time.monotonic() >= deadline or not self.context.ok():
+                return None, (f"{what}: {client.srv_name} is not available after {timeout:g} s "
+                              "(is its node running?)")
+            time.sleep(SERVICE_POLL_PERIOD)
         done = threading.Event()
         future = client.call_async(request)
         future.add_done_callback(lambda _: done.set())
-        if not done.wait(self._params["service_timeout"]):
+        if not done.wait(max(0.0, deadline - time.monotonic())):
             future.cancel()
-            return None, f"{what}: no answer from {client.srv_name} within {self._params['service_timeout']} s"
+            return None, f"{what}: no answer from {client.srv_name} within {timeout:g} s"
         if future.exception() is not None:
             return None, f"{what}: {future.exception()}"
         return future.result(), ""
