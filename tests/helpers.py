@@ -72,6 +72,30 @@ def on_spin_thread(executor, function: Callable, *args, timeout: float = 10.0, *
     return task.result()
 
 
+def get_json(url: str) -> dict:
+    """GET ``url`` and return its JSON body."""
+    import json
+    import urllib.request
+
+    with urllib.request.urlopen(url, timeout=30) as response:
+        return json.load(response)
+
+
+def post_json(url: str, body: dict, headers: dict | None = None) -> tuple[int, dict]:
+    """POST ``body`` as JSON (as the station's page does); (status, JSON answer), refusals too."""
+    import json
+    import urllib.error
+    import urllib.request
+
+    request = urllib.request.Request(url, data=json.dumps(body).encode(), method="POST",
+                                     headers={"Content-Type": "application/json", **(headers or {})})
+    try:
+        with urllib.request.urlopen(request, timeout=30) as response:
+            return response.status, json.load(response)
+    except urllib.error.HTTPError as error:
+        return error.code, json.load(error)
+
+
 @contextmanager
 def process(args: list[str], **kwargs) -> Iterator[subprocess.Popen]:
     """Run a process for the block; SIGINT it afterwards, then kill it if it lingers."""

@@ -21,7 +21,7 @@ from morphoarms_ros.nodes.operator_station import OperatorStation
 from morphoarms_ros.nodes.serial_bridge_node import SerialBridgeNode
 from morphoarms_ros.station.access import TOKEN_HEADER
 
-from helpers import spinning, wait_for
+from helpers import get_json, post_json, spinning, wait_for
 
 pytestmark = pytest.mark.ros
 
@@ -33,21 +33,6 @@ def _station(context, **params) -> OperatorStation:
     overrides = {"port": 0, **params}
     return OperatorStation(context=context, parameter_overrides=[
         Parameter(k, value=v) for k, v in overrides.items()])
-
-
-def _get(url: str) -> dict:
-    with urllib.request.urlopen(url, timeout=30) as response:
-        return json.load(response)
-
-
-def _post(url: str, body: dict, headers: dict | None = None) -> tuple[int, dict]:
-    request = urllib.request.Request(url, data=json.dumps(body).encode(), method="POST",
-                                     headers={"Content-Type": "application/json", **(headers or {})})
-    try:
-        with urllib.request.urlopen(request, timeout=30) as response:
-            return response.status, json.load(response)
-    except urllib.error.HTTPError as error:
-        return error.code, json.load(error)
 
 
 @pytest.fixture
@@ -70,15 +55,15 @@ def robot(ros_context):
 def test_topics_reach_the_page_state_and_the_event_stream(robot, ros_context):
     url = robot.server.url
     assert url.startswith("http://127.0.0.1:")
-    assert wait_for(lambda: (_get(url + "api/state")["gait"] or {}).get("mode") == "locomotion", 120)
+    assert wait_for(lambda: (get_json(url + "api/state")["gait"] or {}).get("mode") == "locomotion", 120)
     probe = rclpy.create_node("station_probe", context=ros_context)
     command_pub = probe.create_publisher(GestureCommand, topics.GESTURE_COMMANDS, 10)
     try:
         # The bridge (on loop://) reports its link; the gait its joints through /joint_commands
         # or the bridge's /joint_states.
-        assert wait_for(lambda: _get(url + "api/state")["link"] is not None, 120)
-        assert _get(url + "api/state")["link"]["profile"] == "morphogear"
-        assert wait_for(lambda: len(_get(url + "api/state")["joints"]["positions"]) == 16, 120)
+        assert wait_for(lambda: get_json(url + "api/state")["link"] is not None, 120)
+        assert get_json(url + "api/state")["link"]["profile"] == "morphogear"
+        assert wait_for(lambda: len(get_json(url + "api/state")["joints"]["positions"]) == 16, 120)
         # A gesture command goes out on the event stream.
         stream = urllib.request.urlopen(url + "api/events", timeout=30)
         message = GestureCommand(hand=GestureCommand.RIGHT, command="step_forward")
@@ -95,7 +80,7 @@ def test_topics_reach_the_page_state_and_the_event_stream(robot, ros_context):
         assert seen is not None and seen["command"] == "step_forward" and seen["hand"] == "right"
         # The gait received it too, and its decision shows.
         assert wait_for(lambda: any(d["command"] == "step_forward" for d in
-                                    _get(url + "api/state")["decisions"]), 120)
+                                    get_json(url + "api/state")["decisions"]), 120)
     finally:
         probe.destroy_node()
 
@@ -111,13 +96,13 @@ def test_hand_states_reach_the_page_with_hold_progress(ros_context):
                 hand_pub.publish(HandState(hand=HandState.RIGHT, calibrated=True, armed=True,
                                            firing=True, displacement=Vector3(x=0.2, y=0.01, z=0.0),
                                            candidate="+x"))
-                return _get(url + "api/state")["hands"]["right"]
+                return get_json(url + "api/state")["hands"]["right"]
 
             assert wait_for(lambda: right_hand()["displacement"][0] == pytest.approx(0.2), 120)
             hand = right_hand()
             assert hand["candidate"] == "+x" and hand["firing"] and not hand["lost"]
             assert wait_for(lambda: right_hand()["hold"] == 1.0, 120)  # held past hold_time
-            assert _get(url + "api/state")["hands"]["left"]["lost"]  # nothing heard of it
+            assert get_json(url + "api/state")["hands"]["left"]["lost"]  # nothing heard of it
     finally:
         probe.destroy_node()
         station.close()
@@ -129,15 +114,15 @@ def test_the_joysticks_follow_the_gesture_nodes_live_threshold(ros_context):
     url = station.server.url
     try:
         with spinning(ros_context, gestures, station):
-            first = _get(url + "api/model")
+            first = get_json(url + "api/model")
             assert first["gestures"]["threshold"] == pytest.approx(0.15)
             gestures.set_parameters([Parameter("threshold", value=0.08),
                                      Parameter("release_ratio", value=0.25)])
-            assert wait_for(lambda: _get(url + "api/model")["gestures"]["threshold"] == pytest.approx(0.08), 120)
-            model = _get(url + "api/model")
+            assert wait_for(lambda: get_json(url + "api/model")["gestures"]["threshold"] == pytest.approx(0.08), 120)
+            model = get_json(url + "api/model")
             assert model["gestures"]["release"] == pytest.approx(0.02)
             assert model["model_version"] > first["model_version"]
-            assert _get(url + "api/state")["model_version"] == model["model_version"]
+            assert get_json(url + "api/state")["model_version"] == model["model_version"]
     finally:
         station.close()
 
@@ -146,30 +131,30 @@ def test_buttons_call_the_real_services(robot):
     url = robot.server.url
     assert wait_for(lambda: robot._set_mode.service_is_ready() and robot._torque.service_is_ready()
                     and robot._calibrate.service_is_ready(), 120)
-    status, answer = _post(url + "api/mode", {"mode": "manipulation"})
+    status, answer = post_json(url + "api/mode", {"mode": "manipulation"})
     assert status == 200 and answer["ok"], answer
-    assert wait_for(lambda: (_get(url + "api/state")["gait"] or {}).get("mode") == "manipulation", 120)
+    assert wait_for(lambda: (get_json(url + "api/state")["gait"] or {}).get("mode") == "manipulation", 120)
     # The bridge's own answer comes back: today's firmware cannot turn torque off.
-    status, answer = _post(url + "api/torque", {"on": False})
+    status, answer = post_json(url + "api/torque", {"on": False})
     assert status == 409 and "no torque-off command" in answer["message"], answer
-    status, answer = _post(url + "api/torque", {"on": True})
+    status, answer = post_json(url + "api/torque", {"on": True})
     assert status == 200 and answer["ok"] and "torque on" in answer["message"], answer
     # No hand pose was ever seen: the gesture node says why it cannot calibrate.
-    status, answer = _post(url + "api/calibrate", {"hand": "both"})
+    status, answer = post_json(url + "api/calibrate", {"hand": "both"})
     assert status == 409 and not answer["ok"] and answer["message"], answer
     # Wrong requests get 400 and one sentence each.
-    assert _post(url + "api/mode", {"mode": "flying"})[0] == 400
-    assert "unknown mode" in _post(url + "api/mode", {"mode": "flying"})[1]["message"]
-    assert "not a mode" in _post(url + "api/mode", {"mode": "transition"})[1]["message"]
-    assert "on: true or false" in _post(url + "api/torque", {"on": "yes"})[1]["message"]
-    assert _post(url + "api/nothing", {})[0] == 404
+    assert post_json(url + "api/mode", {"mode": "flying"})[0] == 400
+    assert "unknown mode" in post_json(url + "api/mode", {"mode": "flying"})[1]["message"]
+    assert "not a mode" in post_json(url + "api/mode", {"mode": "transition"})[1]["message"]
+    assert "on: true or false" in post_json(url + "api/torque", {"on": "yes"})[1]["message"]
+    assert post_json(url + "api/nothing", {})[0] == 404
 
 
 def test_a_button_without_its_node_says_so(ros_context):
     station = _station(ros_context, service_timeout=0.5)
     try:
         with spinning(ros_context, station):
-            status, answer = _post(station.server.url + "api/torque", {"on": False})
+            status, answer = post_json(station.server.url + "api/torque", {"on": False})
             assert status == 409 and "/bridge/torque is not available after 0.5 s" in answer["message"]
     finally:
         station.close()
@@ -185,7 +170,7 @@ def test_a_button_pressed_before_its_node_is_discovered_waits_for_it(ros_context
     try:
         with spinning(ros_context, station):
             press = threading.Thread(target=lambda: answers.append(
-                _post(station.server.url + "api/mode", {"mode": "locomotion"})))
+                post_json(station.server.url + "api/mode", {"mode": "locomotion"})))
             press.start()
             assert wait_for(lambda: station.server.actions_run == 1, 60)
             time.sleep(0.5)  # the press is in flight before the node exists
@@ -208,18 +193,18 @@ def test_with_a_token_required_requests_without_it_are_view_only(ros_context, tm
         with spinning(ros_context, station):
             url = station.server.url
             # Watching needs no token.
-            assert _get(url + "api/state")["version"] >= 0
-            model = _get(url + "api/model")
+            assert get_json(url + "api/state")["version"] >= 0
+            model = get_json(url + "api/model")
             assert model["requires_token"] and "authorized" not in model  # no token oracle
             for headers in ({}, {TOKEN_HEADER: TOKEN[:-1] + "X"}, {TOKEN_HEADER: ""}):
-                status, answer = _post(url + "api/torque", {"on": False}, headers)
+                status, answer = post_json(url + "api/torque", {"on": False}, headers)
                 assert status == 403 and "view-only" in answer["message"]
             # With the token the request reaches the action (no bridge runs: it says so).
-            status, answer = _post(url + "api/torque", {"on": False}, {TOKEN_HEADER: TOKEN})
+            status, answer = post_json(url + "api/torque", {"on": False}, {TOKEN_HEADER: TOKEN})
             assert status == 409 and "/bridge/torque is not available" in answer["message"]
             # Whether a token is right is asked by POST, and every wrong one is counted.
-            assert _post(url + "api/token", {}, {TOKEN_HEADER: TOKEN})[0] == 200
-            assert _post(url + "api/token", {}, {TOKEN_HEADER: "guess"})[0] == 403
+            assert post_json(url + "api/token", {}, {TOKEN_HEADER: TOKEN})[0] == 200
+            assert post_json(url + "api/token", {}, {TOKEN_HEADER: "guess"})[0] == 403
             assert station.server.requests_refused == 4
             assert station.server.refusals == {"token": 4}
     finally:
@@ -232,9 +217,9 @@ def test_other_pages_and_hosts_cannot_press_buttons(ros_context):
         with spinning(ros_context, station):
             url = station.server.url
             host = url.split("/")[2]
-            status, answer = _post(url + "api/torque", {"on": False}, {"Origin": "http://evil.example"})
+            status, answer = post_json(url + "api/torque", {"on": False}, {"Origin": "http://evil.example"})
             assert status == 403 and "evil.example" in answer["message"]
-            status, answer = _post(url + "api/torque", {"on": False}, {"Origin": f"http://{host}"})
+            status, answer = post_json(url + "api/torque", {"on": False}, {"Origin": f"http://{host}"})
             assert status == 409  # allowed through; no bridge runs
             request = urllib.request.Request(url + "api/torque", data=b"on=0", method="POST",
                                              headers={"Content-Type": "application/x-www-form-urlencoded"})
@@ -246,9 +231,9 @@ def test_other_pages_and_hosts_cannot_press_buttons(ros_context):
                 urllib.request.urlopen(request, timeout=30)
             assert error.value.code == 403
             # A browser's own word that another site sent it.
-            status, answer = _post(url + "api/torque", {"on": False}, {"Sec-Fetch-Site": "cross-site"})
+            status, answer = post_json(url + "api/torque", {"on": False}, {"Sec-Fetch-Site": "cross-site"})
             assert status == 403 and "cross-site" in answer["message"]
-            status, answer = _post(url + "api/torque", {"on": False},
+            status, answer = post_json(url + "api/torque", {"on": False},
                                    {"Sec-Fetch-Site": "same-site", "Origin": f"http://127.0.0.1:{int(host.split(':')[1]) + 1}"})
             assert status == 403
             headers = urllib.request.urlopen(url, timeout=30).headers
@@ -379,7 +364,7 @@ def test_a_refused_post_cannot_smuggle_a_second_request_in_its_body(robot):
                                     {"Content-Type": "application/json", "Transfer-Encoding": "chunked",
                                      "Connection": "close"}))
     assert _status(answer) == 400 and b"unknown mode" in answer
-    assert (_get(robot.server.url + "api/state")["gait"] or {}).get("mode") != "manipulation"
+    assert (get_json(robot.server.url + "api/state")["gait"] or {}).get("mode") != "manipulation"
 
 
 @pytest.mark.parametrize("path, body", [
@@ -418,7 +403,7 @@ def test_half_open_connections_do_not_lock_the_page_out(ros_context):
                 sock = socket.create_connection(("127.0.0.1", station.server.port), timeout=30)
                 sock.sendall(b"GET / HTTP/1.1\r\nHost: 127.0.0.1\r\nX-Slow: ")  # never finished
                 sockets.append(sock)
-            state = _get(station.server.url + "api/state")
+            state = get_json(station.server.url + "api/state")
             assert state["version"] >= 0
             assert station.server.connection_limit == server.MAX_CONNECTIONS  # ulimit -n is high here
             assert wait_for(lambda: station.server.connections_evicted >= 500 - server.MAX_CONNECTIONS, 120)
@@ -483,14 +468,14 @@ def test_stop_cancels_the_step_and_the_servos_hold_the_present_pose(ros_context,
     try:
         with spinning(ros_context, gait, bridge, station, probe):
             assert wait_for(lambda: station._stop.service_is_ready(), 120)
-            assert wait_for(lambda: (_get(url + "api/state")["link"] or {}).get("state") == "connected", 120)
+            assert wait_for(lambda: (get_json(url + "api/state")["link"] or {}).get("state") == "connected", 120)
             assert wait_for(lambda: len(received) > 0, 120)
             stance = received[-1]
             command_pub.publish(GestureCommand(hand=GestureCommand.RIGHT, command="step_forward"))
-            assert wait_for(lambda: ((_get(url + "api/state")["gait"] or {}).get("progress") or 0) > 0.2, 120)
-            status, answer = _post(url + "api/stop", {})
+            assert wait_for(lambda: ((get_json(url + "api/state")["gait"] or {}).get("progress") or 0) > 0.2, 120)
+            status, answer = post_json(url + "api/stop", {})
             assert status == 200 and "stopped step_forward" in answer["message"], answer
-            assert wait_for(lambda: not _get(url + "api/state")["gait"]["busy"], 120)
+            assert wait_for(lambda: not get_json(url + "api/state")["gait"]["busy"], 120)
             with lock:
                 count = len(received)
             assert wait_for(lambda: len(received) >= count + 5, 120)
@@ -507,9 +492,9 @@ def test_stop_cancels_the_step_and_the_servos_hold_the_present_pose(ros_context,
                 count = len(received)
             assert wait_for(lambda: len(received) >= count + 5, 120)
             assert runner.sim.present() == on_the_wire(held[0])
-            assert _get(url + "api/state")["gait"]["mode"] == "locomotion"
+            assert get_json(url + "api/state")["gait"]["mode"] == "locomotion"
             # Idle, Stop holds the resting pose and says so.
-            status, answer = _post(url + "api/stop", {})
+            status, answer = post_json(url + "api/stop", {})
             assert status == 200 and "nothing running" in answer["message"]
     finally:
         probe.destroy_node()
@@ -528,18 +513,18 @@ def test_the_gait_type_switch_sets_gait_nodes_parameter(ros_context):
     url = station.server.url
     try:
         with spinning(ros_context, gait, station, probe):
-            assert wait_for(lambda: _get(url + "api/state")["gait_types"].get("value") == "paper", 120)
-            types = _get(url + "api/state")["gait_types"]
+            assert wait_for(lambda: get_json(url + "api/state")["gait_types"].get("value") == "paper", 120)
+            types = get_json(url + "api/state")["gait_types"]
             assert types["parameter"] == "step.xi_formula"
             assert types["choices"] == ["paper", "corrected", "straight"]
-            status, answer = _post(url + "api/gait_type", {"type": "straight"})
+            status, answer = post_json(url + "api/gait_type", {"type": "straight"})
             assert status == 200 and "now straight" in answer["message"], answer
             assert gait.get_parameter("step.xi_formula").value == "straight"
-            assert _post(url + "api/gait_type", {"type": "flying"})[0] == 400
+            assert post_json(url + "api/gait_type", {"type": "flying"})[0] == 400
             # Refused while a primitive runs, with the reason.
             command_pub.publish(GestureCommand(hand=GestureCommand.RIGHT, command="step_forward"))
-            assert wait_for(lambda: (_get(url + "api/state")["gait"] or {}).get("busy"), 120)
-            status, answer = _post(url + "api/gait_type", {"type": "paper"})
+            assert wait_for(lambda: (get_json(url + "api/state")["gait"] or {}).get("busy"), 120)
+            status, answer = post_json(url + "api/gait_type", {"type": "paper"})
             assert status == 409 and "while step_forward runs" in answer["message"], answer
             assert gait.get_parameter("step.xi_formula").value == "straight"
     finally:
@@ -553,9 +538,9 @@ def test_without_the_parameter_there_is_no_gait_type_switch(ros_context):
     try:
         with spinning(ros_context, gait, station):
             assert wait_for(lambda: station._gait_describe.service_is_ready(), 120)
-            status, answer = _post(station.server.url + "api/gait_type", {"type": "paper"})
+            status, answer = post_json(station.server.url + "api/gait_type", {"type": "paper"})
             assert status == 409 and "does not offer gait.type" in answer["message"]
-            assert _get(station.server.url + "api/state")["gait_types"] == {}
+            assert get_json(station.server.url + "api/state")["gait_types"] == {}
     finally:
         station.close()
 
@@ -659,9 +644,9 @@ def test_an_action_that_fails_is_a_500_with_its_reason_not_a_dead_page():
                                    AccessPolicy(None), "127.0.0.1", 0, log=lines.append)
     station.start()
     try:
-        status, answer = _post(station.url + "api/broken", {})
+        status, answer = post_json(station.url + "api/broken", {})
         assert status == 500 and answer["message"] == "broken failed: KeyError: 'missing'"
-        assert _get(station.url + "api/state")["version"] >= 0  # still serving
+        assert get_json(station.url + "api/state")["version"] >= 0  # still serving
         assert station.refusals == {"action-failed": 1} and len(lines) == 1
     finally:
         station.close()
@@ -689,15 +674,15 @@ def test_stop_gets_through_while_every_other_press_waits():
                                    {"mode": slow, "stop": lambda body: (True, "stopped")},
                                    AccessPolicy(None), "127.0.0.1", 0)
     station.start()
-    presses = [threading.Thread(target=_post, args=(station.url + "api/mode", {"mode": "x"}))
+    presses = [threading.Thread(target=post_json, args=(station.url + "api/mode", {"mode": "x"}))
                for _ in range(server.ACTION_WORKERS)]
     try:
         for press in presses:
             press.start()
         for _ in presses:
             assert waiting.acquire(timeout=60)
-        assert _post(station.url + "api/mode", {"mode": "x"})[0] == 503
-        assert _post(station.url + "api/stop", {}) == (200, {"ok": True, "message": "stopped"})
+        assert post_json(station.url + "api/mode", {"mode": "x"})[0] == 503
+        assert post_json(station.url + "api/stop", {}) == (200, {"ok": True, "message": "stopped"})
     finally:
         release.set()
         for press in presses:

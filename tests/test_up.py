@@ -21,7 +21,7 @@ from morphoarms_ros.config import config_dir
 from morphoarms_ros.node_runtime import (DEFAULT_EXECUTOR, EXECUTOR_ENV, EXECUTORS, executor_kind,
                                          executor_refusal)
 
-from helpers import REPO, VENV_BIN, wait_for
+from helpers import REPO, VENV_BIN, get_json, post_json, wait_for
 from up_helpers import Output, config_copy, free_ports_config, start_up, stop, up_children
 
 SCRIPTS = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]["scripts"]
@@ -395,9 +395,6 @@ def test_up_restarts_a_dead_node_and_stops_everything_in_order(tmp_path):
 @pytest.mark.ros
 @pytest.mark.slow
 def test_up_with_physics_shows_the_twin_on_the_station(tmp_path):
-    import json
-    import urllib.request
-
     proc = start_up("--sim", "--physics", "--station",
                      env={"MORPHOARMS_CONFIG_DIR": str(free_ports_config(tmp_path))}, cwd=tmp_path)
     out = Output(proc)
@@ -406,15 +403,13 @@ def test_up_with_physics_shows_the_twin_on_the_station(tmp_path):
         url = re.search(r"station on (http://\S+/)", out.wait_for(r"station on http://")).group(1)
 
         def state():
-            with urllib.request.urlopen(url + "api/state", timeout=30) as response:
-                return json.load(response)
+            return get_json(url + "api/state")
 
         assert wait_for(lambda: (state()["body"] or {}).get("source") == "twin"
                         and state()["ball"] is not None, 120), out.text()
         # /bridge_status comes at 1 Hz, independently of the twin's poses: wait for it too.
         assert wait_for(lambda: (state()["link"] or {}).get("state") == "connected", 60), state()
-        with urllib.request.urlopen(url + "api/model", timeout=30) as response:
-            assert json.load(response)["scene"]["box"]["xy"] is not None
+        assert get_json(url + "api/model")["scene"]["box"]["xy"] is not None
         proc.send_signal(signal.SIGINT)
         assert proc.wait(timeout=120) == 0, out.text()
     finally:
@@ -431,10 +426,8 @@ def test_up_with_physics_shows_the_twin_on_the_station(tmp_path):
 def test_the_twin_holds_the_pose_the_stations_stop_left(tmp_path, ros_context, profile):
     """Stop on the station during the mode switch, on each profile, with the physics twin
     behind the simulated STM32: the goals hold, and the twin's joints reach them and stay."""
-    import json
     import math
     import threading
-    import urllib.request
 
     import rclpy
     from sensor_msgs.msg import JointState
@@ -455,33 +448,23 @@ def test_the_twin_holds_the_pose_the_stations_stop_left(tmp_path, ros_context, p
                     env={"MORPHOARMS_CONFIG_DIR": str(free_ports_config(tmp_path))}, cwd=tmp_path)
     out = Output(proc)
 
-    def post(url, body):
-        request = urllib.request.Request(url, data=json.dumps(body).encode(), method="POST",
-                                         headers={"Content-Type": "application/json"})
-        try:
-            with urllib.request.urlopen(request, timeout=30) as response:
-                return json.load(response)
-        except urllib.error.HTTPError as refused:
-            return json.load(refused) | {"status": refused.code}
-
     try:
         with spinning(ros_context, probe):
             assert out.wait_for(r"\[up *\] running: "), out.text()
             url = re.search(r"station on (http://\S+/)", out.wait_for(r"station on http://")).group(1)
 
             def gait():
-                with urllib.request.urlopen(url + "api/state", timeout=30) as response:
-                    return json.load(response)["gait"] or {}
+                return get_json(url + "api/state")["gait"] or {}
 
             assert wait_for(lambda: gait().get("mode") == "locomotion" and latest["twin"] and latest["goals"],
                             120), out.text()
             with lock:
                 start = dict(latest["goals"][-1])
-            answer = post(url + "api/mode", {"mode": "manipulation"})
-            assert answer["ok"], (answer, out.text())
+            status, answer = post_json(url + "api/mode", {"mode": "manipulation"})
+            assert answer["ok"], (status, answer, out.text())
             assert wait_for(lambda: gait().get("progress", 0) > 0.3, 120)
-            answer = post(url + "api/stop", {})
-            assert answer["ok"] and "stopped switch_mode" in answer["message"], (answer, out.text())
+            status, answer = post_json(url + "api/stop", {})
+            assert answer["ok"] and "stopped switch_mode" in answer["message"], (status, answer, out.text())
             assert wait_for(lambda: not gait().get("busy"), 60)
             count = counts["goals"]
             assert wait_for(lambda: counts["goals"] >= count + 2, 60)

@@ -20,6 +20,7 @@ STATION_PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("gait_type_parameter", "gait.type", "gait_node's parameter the gait-type switch "
               "sets (its choices are read from the parameter's descriptor; empty: no switch).",
               read_only=True),
-    ParamSpec("service_timeout", 5.0, "How long a button waits for its service, discovery and answer together (s).", (0.1, 60.0)),
+    ParamSpec("service_timeout", 5.0, "How long a button waits for its service, discovery and "
+              "answer together (s).", (0.1, 60.0)),
     ParamSpec("diagnostics_period", 1.0, "Period of /diagnostics (s).", (0.1, 60.0), read_only=True),
 )
