@@ -40,13 +40,21 @@ def wait_for(predicate: Callable[[], bool], timeout: float = 10.0, interval: flo
 
 @contextmanager
 def spinning(context, *nodes) -> Iterator[object]:
-    """Spin ``nodes`` in a background thread; on exit shut the executor down and join."""
-    from rclpy.executors import SingleThreadedExecutor
+    """Spin ``nodes`` in a background thread; on exit shut the executor down and join.
+    The spinning stops quietly when the block shuts the context down (as Ctrl-C does)."""
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
     executor = SingleThreadedExecutor(context=context)
     for node in nodes:
         executor.add_node(node)
-    thread = threading.Thread(target=executor.spin, daemon=True)
+
+    def spin() -> None:
+        try:
+            executor.spin()
+        except ExternalShutdownException:
+            pass
+
+    thread = threading.Thread(target=spin, daemon=True)
     thread.start()
     try:
         yield executor

@@ -184,6 +184,46 @@ def test_a_button_pressed_before_its_node_is_discovered_waits_for_it(ros_context
         station.close()
 
 
+def test_a_press_waiting_for_an_answer_ends_when_the_station_shuts_down(ros_context):
+    """A node that takes the request and never answers: on shutdown the press stops
+    waiting at once (its service_timeout is 60 s) and says why."""
+    import threading
+
+    from morphoarms_msgs.srv import SetMode
+
+    release = threading.Event()
+    received = threading.Event()
+
+    def never_answers(request, response):
+        received.set()
+        release.wait(120)
+        return response
+
+    server = rclpy.create_node("station_silent_gait", context=ros_context)
+    server.create_service(SetMode, topics.SET_MODE, never_answers)
+    station_context = rclpy.Context()
+    rclpy.init(context=station_context)
+    station = _station(station_context, service_timeout=60.0)
+    answers = []
+    try:
+        with spinning(ros_context, server), spinning(station_context, station):
+            try:
+                press = threading.Thread(target=lambda: answers.append(
+                    post_json(station.server.url + "api/mode", {"mode": "manipulation"})))
+                press.start()
+                assert received.wait(60)
+                rclpy.shutdown(context=station_context)
+                press.join(30)
+            finally:
+                release.set()  # the silent node answers now, before it is destroyed
+        assert answers, "the press still waits for its answer after shutdown"
+        status, answer = answers[0]
+        assert status == 409 and answer["message"] == "switch mode: the station is shutting down", answer
+    finally:
+        station.close()
+        station_context.try_shutdown()
+
+
 def test_with_a_token_required_requests_without_it_are_view_only(ros_context, tmp_path):
     token_file = tmp_path / "token"
     token_file.write_text(TOKEN)

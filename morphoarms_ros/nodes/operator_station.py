@@ -8,7 +8,6 @@ messages, calls the services for the buttons, and reports on /diagnostics.
 from __future__ import annotations
 
 import sys
-import threading
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -42,7 +41,7 @@ from morphoarms_ros.vocabulary import Hand, Mode
 #: The gesture node's parameters the page draws (read back while it runs).
 LIVE_GESTURE_PARAMETERS = ("threshold", "release_ratio", "dominance_ratio", "hold_time", "mirror",
                            "bindings_file")
-#: How often a button waiting for its service to be discovered looks again (s).
+#: How often a button waiting for its service (to be discovered, to answer) looks again (s).
 SERVICE_POLL_PERIOD = 0.02
 
 
@@ -217,23 +216,31 @@ class OperatorStation(Node):
     def _call(self, client, request, what: str):
         """Call a service within service_timeout, its discovery included: a button pressed
         while the station is still discovering its node (the first seconds after start-up,
-        on a loaded machine) waits for it rather than failing."""
+        on a loaded machine) waits for it rather than failing. On shutdown it stops waiting."""
         timeout = self._params["service_timeout"]
         deadline = time.monotonic() + timeout
-        while not client.service_is_ready():
-            if time.monotonic() >= deadline or not self.context.ok():
-                return None, (f"{what}: {client.srv_name} is not available after {timeout:g} s "
-                              "(is its node running?)")
-            time.sleep(SERVICE_POLL_PERIOD)
-        done = threading.Event()
+        if not self._wait(client.service_is_ready, deadline):
+            return None, self._gave_up(what, f"{client.srv_name} is not available after {timeout:g} s "
+                                             "(is its node running?)")
         future = client.call_async(request)
-        future.add_done_callback(lambda _: done.set())
-        if not done.wait(max(0.0, deadline - time.monotonic())):
+        if not self._wait(future.done, deadline):
             future.cancel()
-            return None, f"{what}: no answer from {client.srv_name} within {timeout:g} s"
+            return None, self._gave_up(what, f"no answer from {client.srv_name} within {timeout:g} s")
         if future.exception() is not None:
             return None, f"{what}: {future.exception()}"
         return future.result(), ""
+
+    def _wait(self, condition, deadline: float) -> bool:
+        """Whether ``condition()`` came true before ``deadline`` (monotonic); False at once
+        when the station shuts down."""
+        while not condition():
+            if time.monotonic() >= deadline or not self.context.ok():
+                return False
+            time.sleep(SERVICE_POLL_PERIOD)
+        return True
+
+    def _gave_up(self, what: str, why: str) -> str:
+        return f"{what}: {why if self.context.ok() else 'the station is shutting down'}"
 
     def _on_calibrate(self, body: dict) -> tuple[bool, str]:
         hands = {"left": CalibrateNeutral.Request.LEFT, "right": CalibrateNeutral.Request.RIGHT,
